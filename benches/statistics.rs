@@ -1,0 +1,200 @@
+//! Benchmark: the statistics of one section of 100 000 welds (goal: answered in < 200 ms).
+//!
+//! `cargo bench --bench statistics [-- WELDS]` prints one JSON object with the median and
+//! minimum of several runs of: the pure computation (`weldforce::stats`), the SQL load of the
+//! population, and the whole endpoint `GET /api/v1/sections/{id}/statistics` through the real
+//! router on a real SQLite file.
+//!
+//! The database is filled directly by SQL, not through the engine: computing 100 000 welds at
+//! 5 speeds and 2 directions would take minutes and is not what is measured here. Geometry is
+//! real (synthetic profiles of `weldforce::synth`, 201 samples, the real heights BLOB), and the
+//! results follow F = 0.19·V·θ with ±20 % scatter, 5 speeds × 2 directions per weld.
+
+use http_body_util::BodyExt;
+use std::time::Instant;
+use tower::ServiceExt;
+use weldforce::store::population::{self, PopulationFilter};
+use weldforce::store::tokens::Scope;
+
+const SECTION: &str = "bench-100k";
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+#[tokio::main(flavor = "multi_thread")]
+async fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let welds: usize = std::env::args()
+        .skip(1)
+        .find_map(|a| a.parse().ok())
+        .unwrap_or(100_000);
+    let runs = 7;
+    let dir = tempfile::tempdir()?;
+    // WELDFORCE_BENCH_DB keeps (and on later runs reuses) the filled database.
+    let keep = std::env::var_os("WELDFORCE_BENCH_DB").map(std::path::PathBuf::from);
+    let reuse = keep.as_ref().is_some_and(|p| p.exists());
+    let db_path = keep.unwrap_or_else(|| dir.path().join("bench.db"));
+    let state = weldforce::api::test_state(&db_path).await?;
+    let token = weldforce::api::create_token(&state, Scope::Read).await?;
+    let t_fill = Instant::now();
+    if !reuse {
+        fill(&state, welds).await?;
+    }
+    let fill_s = t_fill.elapsed().as_secs_f64();
+
+    let filter = PopulationFilter {
+        section_ids: vec![SECTION.to_string()],
+        ..PopulationFilter::default()
+    };
+    let app = weldforce::api::router(state.clone());
+    let uri = format!("/api/v1/sections/{SECTION}/statistics");
+    let (mut load, mut pure, mut cold, mut warm, mut fprint) =
+        (vec![], vec![], vec![], vec![], vec![]);
+    let mut body_bytes = 0usize;
+    let mut gamma = None;
+    let get = |app: axum::Router| {
+        let req = axum::http::Request::get(&uri)
+            .header("authorization", format!("Bearer {token}"))
+            .body(axum::body::Body::empty());
+        async move {
+            let resp = app.oneshot(req?).await?;
+            let status = resp.status();
+            let cache = resp
+                .headers()
+                .get(weldforce::api::statistics::CACHE_HEADER)
+                .and_then(|v| v.to_str().ok())
+                .unwrap_or("")
+                .to_string();
+            let body = resp.into_body().collect().await?.to_bytes();
+            if !status.is_success() {
+                return Err(format!(
+                    "endpoint answered {status}: {}",
+                    String::from_utf8_lossy(&body)
+                )
+                .into());
+            }
+            Ok::<_, Box<dyn std::error::Error>>((body.len(), cache))
+        }
+    };
+    for _ in 0..runs {
+        let t = Instant::now();
+        population::fingerprint(&state.db, &filter).await?;
+        fprint.push(ms(t));
+        let t = Instant::now();
+        let pop = population::load(&state.db, &filter).await?;
+        load.push(ms(t));
+        let t = Instant::now();
+        let s = state
+            .compute
+            .run(move |_| weldforce::stats::population_statistics(&pop.input, Default::default()))
+            .await?;
+        pure.push(ms(t));
+        gamma = s.pooled_gamma_for_forecast(30);
+
+        weldforce::api::statistics::clear_statistics_cache();
+        let t = Instant::now();
+        let (n, c) = get(app.clone()).await?;
+        cold.push(ms(t));
+        assert_eq!(c, "miss");
+        let t = Instant::now();
+        let (n2, c) = get(app.clone()).await?;
+        warm.push(ms(t));
+        assert_eq!((c.as_str(), n2), ("hit", n));
+        body_bytes = n;
+    }
+    let stat = |v: &Vec<f64>| serde_json::json!({"median": median(v.clone()), "min": v.iter().copied().fold(f64::INFINITY, f64::min)});
+    let report = serde_json::json!({
+        "bench": "statistics",
+        "welds": welds,
+        "results_per_weld": 10,
+        "runs": runs,
+        "threads": state.compute.threads(),
+        "fill_s": fill_s,
+        "pure_compute_ms": stat(&pure),
+        "sql_load_ms": stat(&load),
+        "fingerprint_ms": stat(&fprint),
+        "endpoint_uncached_ms": stat(&cold),
+        "endpoint_cached_ms": stat(&warm),
+        "response_bytes": body_bytes,
+        "pooled_gamma_kn_per_mps_mrad": gamma,
+        "goal_ms": 200.0,
+    });
+    println!("{report}");
+    Ok(())
+}
+
+/// Fills the database: one section, `welds` measurements with real synthetic geometry,
+/// 10 results each.
+async fn fill(
+    state: &weldforce::api::AppState,
+    welds: usize,
+) -> Result<(), Box<dyn std::error::Error>> {
+    // Fill: one section, `welds` measurements with real synthetic geometry, 10 results each.
+    let now = weldforce::store::now_text();
+    let params = weldforce::model::ModelParams::default();
+    sqlx::query(
+        "INSERT INTO sections (section_id, name, line_speed_kmh, rail, vehicle, track, created_at, updated_at)
+         VALUES (?, 'benchmark section', 140, '54E1', ?, ?, ?, ?)",
+    )
+    .bind(SECTION)
+    .bind(serde_json::to_string(&params.vehicle)?)
+    .bind(serde_json::to_string(&params.track)?)
+    .bind(&now)
+    .bind(&now)
+    .execute(&state.db)
+    .await?;
+    let mut gen = weldforce::synth::WeldGenerator::with_distribution(2008, 3.75, 0.72);
+    let mut tx = state.db.begin().await?;
+    for i in 0..welds {
+        let w = gen.next_weld();
+        let z = &w.profile.z_mm;
+        let theta = weldforce::synth::smoothed_max_inclination_mrad(z);
+        sqlx::query(
+            "INSERT INTO measurements (measurement_id, section_id, weld_id, measured_at, position_km,
+               rail_side, sample_interval_mm, x0_mm, samples, heights_mm, content_sha256,
+               max_abs_inclination_mrad, max_abs_inclination_25mm_mrad, line_speed_kmh,
+               line_speed_qi, computed_at, created_at)
+             VALUES (?, ?, ?, '2026-03-01T10:00:00Z', ?, 'left', 5.0, 0.0, ?, ?, ?, ?, ?, 140, 1.0, ?, ?)",
+        )
+        .bind(format!("m{i:07}"))
+        .bind(SECTION)
+        .bind(format!("w{i:07}"))
+        .bind(i as f64 * 0.01)
+        .bind(z.len() as i64)
+        .bind(weldforce::store::encode_heights(z))
+        .bind(format!("{i:064x}"))
+        .bind(theta)
+        .bind(theta * 0.9)
+        .bind(&now)
+        .bind(&now)
+        .execute(&mut *tx)
+        .await?;
+    }
+    // Forces F = 0.19·V·θ·(0.8 … 1.2), reverse 5 % lower: generated inside SQLite.
+    sqlx::query(
+        "INSERT INTO results (measurement_id, speed_kmh, direction, max_force_kn, min_force_kn,
+           max_abs_force_kn, time_of_max_ms, position_of_max_mm, daf, contact_loss,
+           outside_linear_range, qi, computed_at)
+         SELECT measurement_id, v, dir, f, -f, f, 1.0, 500.0, 1.0 + f / 112.5, 0, 0, 1.0, ?1 FROM (
+           SELECT m.measurement_id, s.v, d.dir,
+                  0.19 * (s.v / 3.6) * m.max_abs_inclination_mrad * d.k
+                       * (0.8 + 0.4 * ((abs(random()) % 1000000) / 1000000.0)) AS f
+           FROM measurements m
+           CROSS JOIN (SELECT 40.0 AS v UNION ALL SELECT 80.0 UNION ALL SELECT 140.0
+                       UNION ALL SELECT 200.0 UNION ALL SELECT 300.0) s
+           CROSS JOIN (SELECT 'forward' AS dir, 1.0 AS k UNION ALL SELECT 'reverse', 0.95) d
+           WHERE m.section_id = ?2)",
+    )
+    .bind(&now)
+    .bind(SECTION)
+    .execute(&mut *tx)
+    .await?;
+    tx.commit().await?;
+
+    Ok(())
+}

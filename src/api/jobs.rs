@@ -1,0 +1,18 @@
+//! `GET /api/v1/jobs/{job_id}`: state, counts and errors of a computation job.
+
+use super::{ApiPath, AppError, AppState, RequireJobRead};
+use crate::jobs::queue::{self, JobInfo};
+use axum::extract::State;
+use axum::Json;
+
+/// One job's state.
+pub async fn get_one(
+    State(state): State<AppState>,
+    _auth: RequireJobRead,
+    ApiPath(job_id): ApiPath<String>,
+) -> Result<Json<JobInfo>, AppError> {
+    queue::get_job(&state.db, &job_id)
+        .await?
+        .map(Json)
+        .ok_or_else(|| AppError::not_found(format!("job '{job_id}' does not exist")))
+}

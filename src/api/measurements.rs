@@ -1,0 +1,738 @@
+//! Measurements: batch upload (JSON, long CSV, RAILPROF ASCII), read with results, and
+//! time histories for plotting.
+
+use super::validate::{check_id, check_label, check_range};
+use super::{ApiPath, ApiQuery, AppError, AppState, FieldError, RequireIngest, RequireRead};
+use crate::analysis::{SpeedResult, MAX_SPEED_KMH, MIN_SPEED_KMH};
+use crate::geometry::{self, parse_railprof, Profile, ProfileError};
+use crate::jobs::queue::{self, JobKind};
+use crate::model::Direction;
+use crate::store::measurements::{self, MeasurementMeta, NewMeasurement};
+use crate::store::results::{self, parse_direction};
+use crate::store::{begin_write, hex, now_text, parse_time, sections};
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::State;
+use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::Json;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::collections::HashMap;
+
+/// Metadata of one measurement as uploaded (before validation).
+#[derive(Debug, Clone, Default)]
+struct Meta {
+    measurement_id: String,
+    weld_id: String,
+    measured_at: String,
+    position_km: Option<f64>,
+    rail_side: Option<String>,
+}
+
+/// One measurement of a JSON batch.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MeasurementIn {
+    measurement_id: String,
+    weld_id: String,
+    measured_at: String,
+    #[serde(default)]
+    position_km: Option<f64>,
+    #[serde(default)]
+    rail_side: Option<String>,
+    sample_interval_mm: f64,
+    #[serde(default)]
+    x0_mm: Option<f64>,
+    heights_mm: Vec<f64>,
+}
+
+/// A JSON batch: items are decoded one by one so every bad item is reported.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BatchIn {
+    measurements: Vec<serde_json::Value>,
+}
+
+/// Query parameters of a RAILPROF (`text/plain`) upload: the metadata of its one measurement.
+#[derive(Debug, Deserialize, Default)]
+pub struct UploadQuery {
+    measurement_id: Option<String>,
+    weld_id: Option<String>,
+    measured_at: Option<String>,
+    position_km: Option<f64>,
+    rail_side: Option<String>,
+}
+
+/// Answer to an accepted upload.
+#[derive(Debug, Serialize)]
+pub struct IngestAccepted {
+    job_id: String,
+    section_id: String,
+    /// Every id of the batch, in order (new and already stored alike).
+    accepted_ids: Vec<String>,
+    /// Measurements newly stored and queued for computation.
+    created: usize,
+    /// Ids already stored with identical content (a retry): nothing changed for them.
+    duplicate_ids: Vec<String>,
+}
+
+/// Where an item came from, for error messages.
+#[derive(Debug, Clone, Copy)]
+enum Origin {
+    Index(usize),
+    Row(usize),
+}
+
+impl Origin {
+    fn error(self, field: Option<&str>, reason: impl Into<String>) -> FieldError {
+        match self {
+            Origin::Index(i) => FieldError::index(i, field, reason),
+            Origin::Row(r) => FieldError {
+                row: Some(r),
+                field: field.map(str::to_string),
+                ..FieldError::default()
+            }
+            .with_reason(reason),
+        }
+    }
+}
+
+impl FieldError {
+    fn with_reason(mut self, reason: impl Into<String>) -> Self {
+        self.reason = reason.into();
+        self
+    }
+}
+
+/// Validates metadata and profile into a storable measurement, or lists what is wrong.
+fn validate(
+    section_id: &str,
+    meta: Meta,
+    profile: Result<Profile, ProfileError>,
+    origin: Origin,
+    smoothing_points: usize,
+) -> Result<NewMeasurement, Vec<FieldError>> {
+    let mut errors = Vec::new();
+    if let Err(e) = check_id(&meta.measurement_id) {
+        errors.push(origin.error(Some("measurement_id"), e));
+    }
+    if let Err(e) = check_label(&meta.weld_id, 128) {
+        errors.push(origin.error(Some("weld_id"), e));
+    }
+    let measured_at = match parse_time(&meta.measured_at) {
+        Ok(t) => t,
+        Err(e) => {
+            errors.push(origin.error(Some("measured_at"), e));
+            String::new()
+        }
+    };
+    if let Some(p) = meta.position_km {
+        if let Err(e) = check_range(p, -100_000.0, 100_000.0) {
+            errors.push(origin.error(Some("position_km"), e));
+        }
+    }
+    if let Some(s) = &meta.rail_side {
+        if s != "left" && s != "right" {
+            errors.push(origin.error(Some("rail_side"), format!("'{s}' is not 'left' or 'right'")));
+        }
+    }
+    let profile = match profile {
+        Ok(p) => Some(p),
+        Err(e) => {
+            let err = match (origin, e.row) {
+                (Origin::Row(_), Some(r)) => FieldError {
+                    row: Some(r),
+                    field: Some("z_mm".into()),
+                    reason: e.reason.clone(),
+                    ..FieldError::default()
+                },
+                (Origin::Index(i), Some(r)) => FieldError::index(
+                    i,
+                    Some(&format!("heights_mm[{}]", r.saturating_sub(1))),
+                    e.reason.clone(),
+                ),
+                (o, None) => o.error(Some("heights_mm"), e.reason.clone()),
+            };
+            errors.push(err);
+            None
+        }
+    };
+    let Some(profile) = profile.filter(|_| errors.is_empty()) else {
+        return Err(errors);
+    };
+    let smoothed = geometry::smooth(&profile.z_mm, smoothing_points);
+    let metrics = geometry::inclinations(&smoothed, profile.dx_mm);
+    let mut h = Sha256::new();
+    for part in [
+        section_id,
+        meta.weld_id.as_str(),
+        measured_at.as_str(),
+        meta.rail_side.as_deref().unwrap_or("-"),
+    ] {
+        h.update(part.as_bytes());
+        h.update([0u8]);
+    }
+    h.update(meta.position_km.map(f64::to_bits).unwrap_or(u64::MAX).to_le_bytes());
+    h.update(profile.dx_mm.to_bits().to_le_bytes());
+    h.update(profile.x0_mm.to_bits().to_le_bytes());
+    for z in &profile.z_mm {
+        h.update(z.to_bits().to_le_bytes());
+    }
+    Ok(NewMeasurement {
+        measurement_id: meta.measurement_id,
+        section_id: section_id.to_string(),
+        weld_id: meta.weld_id,
+        measured_at,
+        position_km: meta.position_km,
+        rail_side: meta.rail_side,
+        sample_interval_mm: profile.dx_mm,
+        x0_mm: profile.x0_mm,
+        heights_mm: profile.z_mm,
+        content_sha256: hex(&h.finalize()),
+        max_abs_inclination_mrad: metrics.max_abs_inclination_mrad,
+        max_abs_inclination_25mm_mrad: metrics.max_abs_inclination_25mm_mrad,
+    })
+}
+
+fn parse_json_batch(
+    section_id: &str,
+    body: &[u8],
+    max_items: usize,
+    smoothing: usize,
+) -> Result<Vec<NewMeasurement>, AppError> {
+    let batch: BatchIn = serde_json::from_slice(body).map_err(|e| {
+        if e.is_data() {
+            AppError::unprocessable(
+                format!("the body must be {{\"measurements\": [...]}}: {e}"),
+                vec![FieldError::field("measurements", e.to_string())],
+            )
+        } else {
+            AppError::bad_request(format!("malformed JSON: {e}"))
+        }
+    })?;
+    check_batch_size(batch.measurements.len(), max_items)?;
+    let mut out = Vec::with_capacity(batch.measurements.len());
+    let mut errors = Vec::new();
+    for (i, v) in batch.measurements.into_iter().enumerate() {
+        let m: MeasurementIn = match serde_json::from_value(v) {
+            Ok(m) => m,
+            Err(e) => {
+                errors.push(FieldError::index(i, None, e.to_string()));
+                continue;
+            }
+        };
+        let profile = Profile::from_heights(m.sample_interval_mm, m.heights_mm).map(|mut p| {
+            if let Some(x0) = m.x0_mm {
+                p.x0_mm = x0;
+            }
+            p
+        });
+        if let Some(x0) = m.x0_mm {
+            if let Err(e) = check_range(x0, -1e6, 1e6) {
+                errors.push(FieldError::index(i, Some("x0_mm"), e));
+                continue;
+            }
+        }
+        let meta = Meta {
+            measurement_id: m.measurement_id,
+            weld_id: m.weld_id,
+            measured_at: m.measured_at,
+            position_km: m.position_km,
+            rail_side: m.rail_side,
+        };
+        match validate(section_id, meta, profile, Origin::Index(i), smoothing) {
+            Ok(n) => out.push(n),
+            Err(e) => errors.extend(e),
+        }
+    }
+    if errors.is_empty() {
+        Ok(out)
+    } else {
+        Err(AppError::unprocessable(
+            format!("{} error(s) in the batch; nothing was stored", errors.len()),
+            errors,
+        ))
+    }
+}
+
+fn check_batch_size(n: usize, max: usize) -> Result<(), AppError> {
+    if n == 0 {
+        return Err(AppError::invalid_field("measurements", "the batch is empty"));
+    }
+    if n > max {
+        return Err(AppError::invalid_field(
+            "measurements",
+            format!("{n} measurements; at most {max} per batch"),
+        ));
+    }
+    Ok(())
+}
+
+/// Column names of the long CSV format.
+const CSV_COLUMNS: [&str; 7] = [
+    "measurement_id",
+    "weld_id",
+    "measured_at",
+    "position_km",
+    "rail_side",
+    "x_mm",
+    "z_mm",
+];
+
+struct CsvGroup {
+    meta: Meta,
+    first_row: usize,
+    x: Vec<f64>,
+    z: Vec<f64>,
+    rows: Vec<usize>,
+}
+
+fn parse_csv_batch(
+    section_id: &str,
+    text: &str,
+    max_items: usize,
+    smoothing: usize,
+) -> Result<Vec<NewMeasurement>, AppError> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim_end_matches('\r')))
+        .filter(|(_, l)| !l.trim().is_empty());
+    let Some((hrow, header)) = lines.next() else {
+        return Err(AppError::unprocessable("the CSV is empty", vec![FieldError::row(1, "no header")]));
+    };
+    let cols: Vec<String> = header
+        .split(',')
+        .map(|c| c.trim().trim_start_matches('\u{feff}').to_ascii_lowercase())
+        .collect();
+    let mut idx = [0usize; 7];
+    for (k, name) in CSV_COLUMNS.iter().enumerate() {
+        idx[k] = cols.iter().position(|c| c == name).ok_or_else(|| {
+            AppError::unprocessable(
+                format!("the CSV header must name {}", CSV_COLUMNS.join(",")),
+                vec![FieldError::row(hrow, format!("column {name} is missing"))],
+            )
+        })?;
+    }
+    let mut groups: Vec<CsvGroup> = Vec::new();
+    let mut by_id: HashMap<String, usize> = HashMap::new();
+    let mut errors = Vec::new();
+    for (row, line) in lines {
+        let f: Vec<&str> = line.split(',').map(|s| s.trim().trim_matches('"')).collect();
+        if f.len() != cols.len() {
+            errors.push(FieldError::row(
+                row,
+                format!("{} fields, the header has {}", f.len(), cols.len()),
+            ));
+            continue;
+        }
+        let num = |k: usize, name: &str| -> Result<f64, FieldError> {
+            f[idx[k]].parse::<f64>().map_err(|_| FieldError {
+                row: Some(row),
+                field: Some(name.into()),
+                reason: format!("'{}' is not a number", f[idx[k]]),
+                ..FieldError::default()
+            })
+        };
+        let (x, z) = match (num(5, "x_mm"), num(6, "z_mm")) {
+            (Ok(x), Ok(z)) => (x, z),
+            (a, b) => {
+                errors.extend(a.err());
+                errors.extend(b.err());
+                continue;
+            }
+        };
+        let position_km = match f[idx[3]] {
+            "" => None,
+            _ => match num(3, "position_km") {
+                Ok(v) => Some(v),
+                Err(e) => {
+                    errors.push(e);
+                    continue;
+                }
+            },
+        };
+        let meta = Meta {
+            measurement_id: f[idx[0]].to_string(),
+            weld_id: f[idx[1]].to_string(),
+            measured_at: f[idx[2]].to_string(),
+            position_km,
+            rail_side: Some(f[idx[4]].to_string()).filter(|s| !s.is_empty()),
+        };
+        let gi = match by_id.get(&meta.measurement_id) {
+            Some(&g) => g,
+            None => {
+                if groups.len() >= max_items {
+                    return Err(AppError::invalid_field(
+                        "measurements",
+                        format!("more than {max_items} measurements in one batch"),
+                    ));
+                }
+                by_id.insert(meta.measurement_id.clone(), groups.len());
+                groups.push(CsvGroup {
+                    meta: meta.clone(),
+                    first_row: row,
+                    x: Vec::new(),
+                    z: Vec::new(),
+                    rows: Vec::new(),
+                });
+                groups.len() - 1
+            }
+        };
+        let g = &mut groups[gi];
+        let m = &g.meta;
+        if m.weld_id != meta.weld_id
+            || m.measured_at != meta.measured_at
+            || m.rail_side != meta.rail_side
+            || m.position_km.map(f64::to_bits) != meta.position_km.map(f64::to_bits)
+        {
+            errors.push(FieldError::row(
+                row,
+                format!(
+                    "metadata differs from row {} of the same measurement_id",
+                    g.first_row
+                ),
+            ));
+            continue;
+        }
+        if g.x.len() >= geometry::MAX_SAMPLES {
+            errors.push(FieldError::row(
+                row,
+                format!("more than {} samples in one measurement", geometry::MAX_SAMPLES),
+            ));
+            continue;
+        }
+        g.x.push(x);
+        g.z.push(z);
+        g.rows.push(row);
+    }
+    if groups.is_empty() && errors.is_empty() {
+        return Err(AppError::invalid_field("measurements", "the CSV has no data rows"));
+    }
+    let mut out = Vec::with_capacity(groups.len());
+    for g in groups {
+        let profile = Profile::from_xz_rows(&g.x, &g.z, &g.rows).map_err(|e| ProfileError {
+            row: e.row.or(Some(g.first_row)),
+            reason: format!("measurement {}: {}", g.meta.measurement_id, e.reason),
+        });
+        match validate(section_id, g.meta, profile, Origin::Row(g.first_row), smoothing) {
+            Ok(n) => out.push(n),
+            Err(e) => errors.extend(e),
+        }
+    }
+    if errors.is_empty() {
+        Ok(out)
+    } else {
+        Err(AppError::unprocessable(
+            format!("{} error(s) in the CSV; nothing was stored", errors.len()),
+            errors,
+        ))
+    }
+}
+
+fn parse_railprof_upload(
+    section_id: &str,
+    text: &str,
+    q: UploadQuery,
+    smoothing: usize,
+) -> Result<Vec<NewMeasurement>, AppError> {
+    let mut missing = Vec::new();
+    for (name, v) in [
+        ("measurement_id", &q.measurement_id),
+        ("weld_id", &q.weld_id),
+        ("measured_at", &q.measured_at),
+    ] {
+        if v.is_none() {
+            missing.push(FieldError::field(name, "required query parameter for a text/plain upload"));
+        }
+    }
+    if !missing.is_empty() {
+        return Err(AppError::unprocessable(
+            "a RAILPROF upload takes its metadata from the query string",
+            missing,
+        ));
+    }
+    let meta = Meta {
+        measurement_id: q.measurement_id.unwrap_or_default(),
+        weld_id: q.weld_id.unwrap_or_default(),
+        measured_at: q.measured_at.unwrap_or_default(),
+        position_km: q.position_km,
+        rail_side: q.rail_side,
+    };
+    validate(section_id, meta, parse_railprof(text), Origin::Row(1), smoothing)
+        .map(|m| vec![m])
+        .map_err(|errors| {
+            AppError::unprocessable(
+                format!("{} error(s) in the upload; nothing was stored", errors.len()),
+                errors,
+            )
+        })
+}
+
+/// The media type of a request without parameters, lowercase.
+fn media_type(headers: &HeaderMap) -> Option<String> {
+    let v = headers.get(header::CONTENT_TYPE)?.to_str().ok()?;
+    Some(v.split(';').next()?.trim().to_ascii_lowercase())
+}
+
+/// `POST /api/v1/sections/{section_id}/measurements`: one atomic batch.
+pub async fn ingest(
+    State(state): State<AppState>,
+    _auth: RequireIngest,
+    ApiPath(section_id): ApiPath<String>,
+    ApiQuery(query): ApiQuery<UploadQuery>,
+    headers: HeaderMap,
+    body: Result<Bytes, BytesRejection>,
+) -> Result<(StatusCode, HeaderMap, Json<IngestAccepted>), AppError> {
+    if sections::get(&state.db, &section_id).await?.is_none() {
+        return Err(AppError::not_found(format!(
+            "section '{section_id}' does not exist"
+        )));
+    }
+    let kind = media_type(&headers).unwrap_or_default();
+    if !matches!(kind.as_str(), "application/json" | "text/csv" | "text/plain") {
+        return Err(AppError::unsupported_media_type(format!(
+            "Content-Type '{kind}' is not accepted; use application/json, text/csv (long format) or text/plain (RAILPROF)"
+        )));
+    }
+    let body = body?;
+    let max = state.config.max_batch_measurements;
+    let smoothing = state.config.analysis.smoothing_points;
+    let sid = section_id.clone();
+    // Parsing a large batch is CPU work: keep it off the async threads.
+    let parsed = tokio::task::spawn_blocking(move || match kind.as_str() {
+        "application/json" => parse_json_batch(&sid, &body, max, smoothing),
+        other => {
+            let text = std::str::from_utf8(&body)
+                .map_err(|e| AppError::bad_request(format!("the body is not UTF-8 text: {e}")))?;
+            if other == "text/csv" {
+                parse_csv_batch(&sid, text, max, smoothing)
+            } else {
+                parse_railprof_upload(&sid, text, query, smoothing)
+            }
+        }
+    })
+    .await
+    .map_err(|e| AppError::internal(format!("parser task: {e}")))??;
+    let accepted = store_batch(&state, &section_id, parsed).await?;
+    let mut headers = HeaderMap::new();
+    if let Ok(v) = HeaderValue::from_str(&format!("/api/v1/jobs/{}", accepted.job_id)) {
+        headers.insert(header::LOCATION, v);
+    }
+    Ok((StatusCode::ACCEPTED, headers, Json(accepted)))
+}
+
+/// Stores a validated batch atomically with its job: all or nothing.
+async fn store_batch(
+    state: &AppState,
+    section_id: &str,
+    items: Vec<NewMeasurement>,
+) -> Result<IngestAccepted, AppError> {
+    // Repeats inside one batch: identical ones collapse, differing ones are an error.
+    let mut seen: HashMap<&str, (usize, &str)> = HashMap::new();
+    let mut unique: Vec<&NewMeasurement> = Vec::with_capacity(items.len());
+    let mut errors = Vec::new();
+    for (i, m) in items.iter().enumerate() {
+        match seen.get(m.measurement_id.as_str()) {
+            Some((_, h)) if *h == m.content_sha256 => {}
+            Some((first, _)) => errors.push(FieldError::index(
+                i,
+                Some("measurement_id"),
+                format!("repeats item {first} with other content"),
+            )),
+            None => {
+                seen.insert(&m.measurement_id, (i, &m.content_sha256));
+                unique.push(m);
+            }
+        }
+    }
+    if !errors.is_empty() {
+        return Err(AppError::unprocessable(
+            "measurement ids repeat within the batch with different content; nothing was stored",
+            errors,
+        ));
+    }
+    let ids: Vec<&str> = unique.iter().map(|m| m.measurement_id.as_str()).collect();
+    let mut tx = begin_write(&state.db).await?;
+    let existing = measurements::existing_hashes(&mut tx, &ids).await?;
+    let mut conflicts = Vec::new();
+    let mut fresh: Vec<&NewMeasurement> = Vec::new();
+    let mut duplicate_ids = Vec::new();
+    for (i, m) in unique.iter().enumerate() {
+        match existing.get(&m.measurement_id) {
+            Some(h) if *h == m.content_sha256 => duplicate_ids.push(m.measurement_id.clone()),
+            Some(_) => conflicts.push(FieldError::index(
+                i,
+                Some("measurement_id"),
+                format!(
+                    "measurement '{}' is already stored with other content",
+                    m.measurement_id
+                ),
+            )),
+            None => fresh.push(m),
+        }
+    }
+    if !conflicts.is_empty() {
+        tx.rollback().await?;
+        return Err(AppError::conflict(
+            format!(
+                "{} measurement id(s) already stored with other content; nothing was stored",
+                conflicts.len()
+            ),
+            conflicts,
+        ));
+    }
+    measurements::insert_many(&mut tx, &fresh, &now_text()).await?;
+    let fresh_ids: Vec<&str> = fresh.iter().map(|m| m.measurement_id.as_str()).collect();
+    let job_id = queue::create_job(&mut tx, JobKind::Ingest, section_id, &fresh_ids).await?;
+    tx.commit().await?;
+    state.metrics.add_ingested(fresh.len() as u64);
+    if !fresh.is_empty() {
+        state.queue_notify.notify_waiters();
+    }
+    Ok(IngestAccepted {
+        job_id,
+        section_id: section_id.to_string(),
+        accepted_ids: ids.iter().map(|s| s.to_string()).collect(),
+        created: fresh.len(),
+        duplicate_ids,
+    })
+}
+
+/// A measurement with its results (or its computation state).
+#[derive(Debug, Serialize)]
+pub struct MeasurementOut {
+    #[serde(flatten)]
+    meta: MeasurementMeta,
+    /// `computed`, `queued`, `running` or `failed` (state of the latest computation).
+    status: String,
+    /// Job of the latest computation.
+    job_id: Option<String>,
+    /// Error of the latest computation attempt, if any.
+    error: Option<String>,
+    /// Results per speed and direction (empty until computed).
+    results: Vec<SpeedResult>,
+}
+
+/// `GET /api/v1/measurements/{measurement_id}`.
+pub async fn get_one(
+    State(state): State<AppState>,
+    _auth: RequireRead,
+    ApiPath(measurement_id): ApiPath<String>,
+) -> Result<Json<MeasurementOut>, AppError> {
+    let meta = measurements::get_meta(&state.db, &measurement_id)
+        .await?
+        .ok_or_else(|| {
+            AppError::not_found(format!("measurement '{measurement_id}' does not exist"))
+        })?;
+    let task = queue::latest_task(&state.db, &measurement_id).await?;
+    let results = results::for_measurement(&state.db, &measurement_id).await?;
+    let (job_id, status, error) = match task {
+        Some((job, s, err)) => {
+            let status = if s == "done" { "computed".to_string() } else { s };
+            (Some(job), status, err)
+        }
+        None if meta.computed_at.is_some() => (None, "computed".to_string(), None),
+        None => (None, "queued".to_string(), None),
+    };
+    Ok(Json(MeasurementOut {
+        meta,
+        status,
+        job_id,
+        error,
+        results,
+    }))
+}
+
+/// Query of the history endpoint.
+#[derive(Debug, Deserialize)]
+pub struct HistoryQuery {
+    speed_kmh: Option<f64>,
+    direction: Option<String>,
+    points: Option<usize>,
+}
+
+/// Raw and smoothed geometry of a measurement, for plotting.
+#[derive(Debug, Serialize)]
+pub struct GeometryOut {
+    x_mm: Vec<f64>,
+    raw_mm: Vec<f64>,
+    smoothed_mm: Vec<f64>,
+}
+
+/// Time histories of one overpass plus the geometry.
+#[derive(Debug, Serialize)]
+pub struct HistoryOut {
+    measurement_id: String,
+    speed_kmh: f64,
+    direction: Direction,
+    t_ms: Vec<f64>,
+    force_kn: Vec<f64>,
+    wheel_mm: Vec<f64>,
+    rail_mm: Vec<f64>,
+    excitation_mm: Vec<f64>,
+    geometry: GeometryOut,
+}
+
+/// `GET /api/v1/measurements/{measurement_id}/history?speed_kmh=&direction=&points=`.
+pub async fn history(
+    State(state): State<AppState>,
+    _auth: RequireRead,
+    ApiPath(measurement_id): ApiPath<String>,
+    ApiQuery(q): ApiQuery<HistoryQuery>,
+) -> Result<Json<HistoryOut>, AppError> {
+    let speed_kmh = q
+        .speed_kmh
+        .ok_or_else(|| AppError::invalid_field("speed_kmh", "required"))?;
+    check_range(speed_kmh, MIN_SPEED_KMH, MAX_SPEED_KMH)
+        .map_err(|e| AppError::invalid_field("speed_kmh", e))?;
+    let direction = match q.direction.as_deref() {
+        None => Direction::Forward,
+        Some(d) => parse_direction(d).ok_or_else(|| {
+            AppError::invalid_field("direction", format!("'{d}' is not 'forward' or 'reverse'"))
+        })?,
+    };
+    let points = q.points.unwrap_or(1000);
+    if !(2..=20_000).contains(&points) {
+        return Err(AppError::invalid_field("points", format!("{points} is outside 2–20000")));
+    }
+    let input = measurements::load_one_for_compute(&state.db, &measurement_id)
+        .await?
+        .ok_or_else(|| {
+            AppError::not_found(format!("measurement '{measurement_id}' does not exist"))
+        })?;
+    let out = state
+        .compute
+        .run(move |c| {
+            let profile = Profile {
+                x0_mm: input.x0_mm,
+                dx_mm: input.sample_interval_mm,
+                z_mm: input.heights_mm,
+            };
+            let engine = c.engine(&input.params).map_err(|e| e.to_string())?;
+            let h = engine
+                .history(&profile, &c.config, speed_kmh, direction, points)
+                .map_err(|e| e.to_string())?;
+            let smoothed = geometry::smooth(&profile.z_mm, c.config.smoothing_points);
+            let x_mm = (0..profile.len()).map(|i| profile.x_mm(i)).collect();
+            Ok::<_, String>(HistoryOut {
+                measurement_id: input.measurement_id,
+                speed_kmh,
+                direction,
+                t_ms: h.t_ms,
+                force_kn: h.force_kn,
+                wheel_mm: h.wheel_mm,
+                rail_mm: h.rail_mm,
+                excitation_mm: h.excitation_mm,
+                geometry: GeometryOut {
+                    x_mm,
+                    raw_mm: profile.z_mm,
+                    smoothed_mm: smoothed,
+                },
+            })
+        })
+        .await
+        .map_err(|e| AppError::internal(e.to_string()))?
+        .map_err(|e| AppError::unprocessable(format!("history: {e}"), vec![]))?;
+    Ok(Json(out))
+}

@@ -1,0 +1,419 @@
+//! Network statistics endpoints (read scope):
+//! `GET /api/v1/sections/{section_id}/statistics`, `GET /api/v1/statistics` (a list of
+//! sections or the whole network) and `GET /api/v1/forecast` (Section 8 of the paper).
+
+use super::validate::check_id;
+use super::{ApiPath, AppError, AppState, FieldError, RequireRead};
+use crate::stats::forecast::{
+    forecast, Dispersion, Forecast, ForecastInput, GammaSource, MIN_WELDS_FOR_NETWORK_GAMMA,
+    PAPER_GAMMA, STATIC_WHEEL_LOAD_KN, TABLE2_SPEEDS_KMH,
+};
+use crate::stats::{population_statistics, PopulationStatistics, StatsOptions};
+use crate::store::population::{self, PopulationFilter};
+use axum::extract::{Query, RawQuery, State};
+use axum::http::{header, HeaderName, HeaderValue};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::{Json, Router};
+use bytes::Bytes;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::sync::{Mutex, OnceLock};
+
+/// Most section ids in one statistics request.
+const MAX_SECTIONS: usize = 200;
+
+/// Routes of the statistics endpoints.
+pub fn routes() -> Router<AppState> {
+    Router::new()
+        .route(
+            "/api/v1/sections/{section_id}/statistics",
+            get(section_statistics),
+        )
+        .route("/api/v1/statistics", get(statistics))
+        .route("/api/v1/forecast", get(forecast_handler))
+}
+
+/// What a statistics answer was computed over.
+#[derive(Debug, Clone, Serialize)]
+pub struct Scope {
+    /// The sections; `null` for the whole network.
+    pub section_ids: Option<Vec<String>>,
+    /// Lower bound of `measured_at` (stored form), if any.
+    pub measured_from: Option<String>,
+    /// Upper bound of `measured_at` (stored form), if any.
+    pub measured_to: Option<String>,
+}
+
+/// A statistics answer.
+#[derive(Debug, Clone, Serialize)]
+pub struct StatisticsResponse {
+    /// What it covers.
+    pub scope: Scope,
+    /// Latest measurements still waiting for their results (not in the force statistics).
+    pub pending_measurements: usize,
+    /// The statistics.
+    #[serde(flatten)]
+    pub statistics: PopulationStatistics,
+}
+
+/// A forecast answer.
+#[derive(Debug, Clone, Serialize)]
+pub struct ForecastResponse {
+    /// The forecast.
+    #[serde(flatten)]
+    pub forecast: Forecast,
+    /// Welds of the network with results (what decides whether its own γ is used).
+    pub network_welds_with_results: usize,
+}
+
+/// Query-string pairs; repeated keys are kept in order (`section_id=A&section_id=B`).
+type Pairs = Vec<(String, String)>;
+
+fn parse_pairs(raw: Option<&str>) -> Result<Pairs, AppError> {
+    let Some(raw) = raw.filter(|r| !r.is_empty()) else {
+        return Ok(Vec::new());
+    };
+    let uri: axum::http::Uri = format!("/?{raw}")
+        .parse()
+        .map_err(|_| AppError::bad_request("invalid query string"))?;
+    let Query(pairs) = Query::<Pairs>::try_from_uri(&uri)
+        .map_err(|e| AppError::bad_request(format!("invalid query string: {}", e.body_text())))?;
+    Ok(pairs)
+}
+
+fn reject_unknown(pairs: &Pairs, known: &[&str]) -> Result<(), AppError> {
+    let unknown: Vec<FieldError> = pairs
+        .iter()
+        .filter(|(k, _)| !known.contains(&k.as_str()))
+        .map(|(k, _)| {
+            FieldError::field(
+                k.clone(),
+                format!("unknown parameter; known: {}", known.join(", ")),
+            )
+        })
+        .collect();
+    if unknown.is_empty() {
+        Ok(())
+    } else {
+        Err(AppError::BadRequest(
+            "unknown query parameter".into(),
+            unknown,
+        ))
+    }
+}
+
+fn single<'a>(pairs: &'a Pairs, key: &str) -> Result<Option<&'a str>, AppError> {
+    let mut it = pairs.iter().filter(|(k, _)| k == key);
+    let first = it.next().map(|(_, v)| v.as_str());
+    if it.next().is_some() {
+        return Err(AppError::BadRequest(
+            format!("{key} given more than once"),
+            vec![FieldError::field(key, "give this parameter at most once")],
+        ));
+    }
+    Ok(first.filter(|v| !v.trim().is_empty()))
+}
+
+fn parse_number(key: &str, v: &str) -> Result<f64, AppError> {
+    v.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|x| x.is_finite())
+        .ok_or_else(|| {
+            AppError::BadRequest(
+                format!("{key}: '{v}' is not a number"),
+                vec![FieldError::field(
+                    key,
+                    format!("'{v}' is not a finite number"),
+                )],
+            )
+        })
+}
+
+/// A date (`YYYY-MM-DD`, the whole day) or an RFC 3339 timestamp, in the stored form.
+fn parse_bound(key: &str, v: &str, end_of_day: bool) -> Result<String, AppError> {
+    let v = v.trim();
+    let full = if v.len() == 10 && v.as_bytes().get(4) == Some(&b'-') {
+        if end_of_day {
+            format!("{v}T23:59:59Z")
+        } else {
+            format!("{v}T00:00:00Z")
+        }
+    } else {
+        v.to_string()
+    };
+    crate::store::parse_time(&full).map_err(|e| AppError::invalid_field(key, e))
+}
+
+fn date_range(pairs: &Pairs) -> Result<(Option<String>, Option<String>), AppError> {
+    let from = single(pairs, "measured_from")?
+        .map(|v| parse_bound("measured_from", v, false))
+        .transpose()?;
+    let to = single(pairs, "measured_to")?
+        .map(|v| parse_bound("measured_to", v, true))
+        .transpose()?;
+    if let (Some(f), Some(t)) = (&from, &to) {
+        if f > t {
+            return Err(AppError::invalid_field(
+                "measured_to",
+                format!("{t} is before measured_from {f}"),
+            ));
+        }
+    }
+    Ok((from, to))
+}
+
+/// Header saying whether a statistics answer came from the cache (`hit`) or was computed.
+pub const CACHE_HEADER: &str = "x-statistics-cache";
+
+/// Most cached statistics answers (a few hundred kB each); the cache is emptied beyond it.
+const CACHE_LIMIT: usize = 32;
+
+type CacheKey = (std::path::PathBuf, PopulationFilter);
+
+/// Serialised answers by (database file, filter), each with the fingerprint it was computed
+/// at. Process-wide because `AppState` has no slot for it; the database path in the key keeps
+/// states of different databases (tests) apart.
+fn cache() -> &'static Mutex<HashMap<CacheKey, (String, Bytes)>> {
+    static CACHE: OnceLock<Mutex<HashMap<CacheKey, (String, Bytes)>>> = OnceLock::new();
+    CACHE.get_or_init(|| Mutex::new(HashMap::new()))
+}
+
+fn lock_cache() -> std::sync::MutexGuard<'static, HashMap<CacheKey, (String, Bytes)>> {
+    // A panic while holding the lock cannot leave the map inconsistent (single inserts).
+    cache().lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Empties the statistics cache (benchmarks measure the uncached path with it).
+pub fn clear_statistics_cache() {
+    lock_cache().clear();
+}
+
+fn json_response(body: Bytes, cache_state: &'static str) -> Response {
+    (
+        [
+            (
+                header::CONTENT_TYPE,
+                HeaderValue::from_static("application/json"),
+            ),
+            (
+                HeaderName::from_static(CACHE_HEADER),
+                HeaderValue::from_static(cache_state),
+            ),
+        ],
+        body,
+    )
+        .into_response()
+}
+
+/// Computes (or serves from the cache) the statistics of the filtered population.
+pub async fn compute_statistics(
+    state: &AppState,
+    filter: &PopulationFilter,
+) -> Result<StatisticsResponse, AppError> {
+    let pop = population::load(&state.db, filter).await?;
+    let input = pop.input;
+    let statistics = state
+        .compute
+        .run(move |_| population_statistics(&input, StatsOptions::default()))
+        .await
+        .map_err(|e| AppError::internal(format!("statistics: {e}")))?;
+    Ok(StatisticsResponse {
+        scope: Scope {
+            section_ids: (!filter.section_ids.is_empty()).then(|| filter.section_ids.clone()),
+            measured_from: filter.measured_from.clone(),
+            measured_to: filter.measured_to.clone(),
+        },
+        pending_measurements: pop.pending,
+        statistics,
+    })
+}
+
+async fn answer(state: &AppState, filter: PopulationFilter) -> Result<Response, AppError> {
+    let missing = population::missing_sections(&state.db, &filter.section_ids).await?;
+    if !missing.is_empty() {
+        return Err(AppError::not_found(format!(
+            "section(s) not found: {}",
+            missing.join(", ")
+        )));
+    }
+    // Read the fingerprint before the data: a write in between makes the entry stale-marked
+    // (recomputed next time), never stale-served.
+    let fp = population::fingerprint(&state.db, &filter).await?;
+    let key = (state.config.database.clone(), filter);
+    if let Some((f, body)) = lock_cache().get(&key) {
+        if *f == fp {
+            return Ok(json_response(body.clone(), "hit"));
+        }
+    }
+    let resp = compute_statistics(state, &key.1).await?;
+    let body = Bytes::from(
+        serde_json::to_vec(&resp)
+            .map_err(|e| AppError::internal(format!("statistics json: {e}")))?,
+    );
+    let mut c = lock_cache();
+    if c.len() >= CACHE_LIMIT {
+        c.clear();
+    }
+    c.insert(key, (fp, body.clone()));
+    drop(c);
+    Ok(json_response(body, "miss"))
+}
+
+/// `GET /api/v1/sections/{section_id}/statistics?measured_from=&measured_to=`.
+pub async fn section_statistics(
+    State(state): State<AppState>,
+    _auth: RequireRead,
+    ApiPath(section_id): ApiPath<String>,
+    RawQuery(raw): RawQuery,
+) -> Result<Response, AppError> {
+    let pairs = parse_pairs(raw.as_deref())?;
+    reject_unknown(&pairs, &["measured_from", "measured_to"])?;
+    check_id(&section_id).map_err(|e| AppError::invalid_field("section_id", e))?;
+    let (measured_from, measured_to) = date_range(&pairs)?;
+    let filter = PopulationFilter {
+        section_ids: vec![section_id],
+        measured_from,
+        measured_to,
+    };
+    answer(&state, filter).await
+}
+
+/// `GET /api/v1/statistics?section_id=A&section_id=B&measured_from=&measured_to=`
+/// (no section ids: the whole network).
+pub async fn statistics(
+    State(state): State<AppState>,
+    _auth: RequireRead,
+    RawQuery(raw): RawQuery,
+) -> Result<Response, AppError> {
+    let pairs = parse_pairs(raw.as_deref())?;
+    reject_unknown(&pairs, &["section_id", "measured_from", "measured_to"])?;
+    let mut section_ids: Vec<String> = Vec::new();
+    let mut errors = Vec::new();
+    for (_, v) in pairs.iter().filter(|(k, _)| k == "section_id") {
+        // Comma lists are accepted too: section_id=A,B.
+        for id in v.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            match check_id(id) {
+                Ok(()) if !section_ids.iter().any(|s| s == id) => section_ids.push(id.to_string()),
+                Ok(()) => {}
+                Err(e) => errors.push(FieldError::field("section_id", format!("'{id}': {e}"))),
+            }
+        }
+    }
+    if !errors.is_empty() {
+        return Err(AppError::unprocessable("invalid section_id", errors));
+    }
+    if section_ids.len() > MAX_SECTIONS {
+        return Err(AppError::invalid_field(
+            "section_id",
+            format!("at most {MAX_SECTIONS} sections per request (omit section_id for the whole network)"),
+        ));
+    }
+    let (measured_from, measured_to) = date_range(&pairs)?;
+    let filter = PopulationFilter {
+        section_ids,
+        measured_from,
+        measured_to,
+    };
+    answer(&state, filter).await
+}
+
+/// `GET /api/v1/forecast?mean_inclination_mrad=&sd_inclination_mrad=|cov_inclination=
+/// &speeds_kmh=&threshold_kn=&welds=&gamma=`.
+pub async fn forecast_handler(
+    State(state): State<AppState>,
+    _auth: RequireRead,
+    RawQuery(raw): RawQuery,
+) -> Result<Json<ForecastResponse>, AppError> {
+    let pairs = parse_pairs(raw.as_deref())?;
+    reject_unknown(
+        &pairs,
+        &[
+            "mean_inclination_mrad",
+            "sd_inclination_mrad",
+            "cov_inclination",
+            "speeds_kmh",
+            "threshold_kn",
+            "welds",
+            "gamma",
+        ],
+    )?;
+    let num = |key: &str| -> Result<Option<f64>, AppError> {
+        single(&pairs, key)?
+            .map(|v| parse_number(key, v))
+            .transpose()
+    };
+    let mean = num("mean_inclination_mrad")?.ok_or_else(|| {
+        AppError::invalid_field(
+            "mean_inclination_mrad",
+            "required: the mean max abs inclination of the welds, mrad",
+        )
+    })?;
+    let dispersion = match (num("sd_inclination_mrad")?, num("cov_inclination")?) {
+        (Some(_), Some(_)) => {
+            return Err(AppError::invalid_field(
+                "cov_inclination",
+                "give sd_inclination_mrad or cov_inclination, not both",
+            ))
+        }
+        (Some(sd), None) => Dispersion::Sd(sd),
+        (None, Some(c)) => Dispersion::Cov(c),
+        (None, None) => Dispersion::Table2Cov,
+    };
+    let mut speeds_kmh = Vec::new();
+    for (_, v) in pairs.iter().filter(|(k, _)| k == "speeds_kmh") {
+        for s in v.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            speeds_kmh.push(parse_number("speeds_kmh", s)?);
+        }
+    }
+    if speeds_kmh.is_empty() {
+        speeds_kmh = TABLE2_SPEEDS_KMH.to_vec();
+    }
+    let threshold_kn = num("threshold_kn")?.unwrap_or(STATIC_WHEEL_LOAD_KN);
+    let welds = match single(&pairs, "welds")? {
+        None => None,
+        Some(v) => Some(v.trim().parse::<u64>().map_err(|_| {
+            AppError::BadRequest(
+                format!("welds: '{v}' is not a whole number"),
+                vec![FieldError::field(
+                    "welds",
+                    format!("'{v}' is not a whole number"),
+                )],
+            )
+        })?),
+    };
+    let requested_gamma = num("gamma")?;
+    // The network's own γ is looked up even when one is given, to report its size.
+    let (network_welds, network_gamma) = population::network_gamma(&state.db).await?;
+    let (gamma, gamma_source) = match (requested_gamma, network_gamma) {
+        (Some(g), _) => (g, GammaSource::Request),
+        (None, Some(g)) if network_welds >= MIN_WELDS_FOR_NETWORK_GAMMA => {
+            (g, GammaSource::NetworkPooledFit)
+        }
+        _ => (PAPER_GAMMA, GammaSource::PaperDefault),
+    };
+    let input = ForecastInput {
+        mean_inclination_mrad: mean,
+        dispersion,
+        speeds_kmh,
+        threshold_kn,
+        welds,
+        gamma,
+        gamma_source,
+        density_points: 61,
+    };
+    let f = forecast(&input).map_err(|e| {
+        AppError::unprocessable(
+            e.to_string(),
+            e.problems
+                .iter()
+                .map(|p| FieldError::field(p.field.clone(), p.reason.clone()))
+                .collect(),
+        )
+    })?;
+    Ok(Json(ForecastResponse {
+        forecast: f,
+        network_welds_with_results: network_welds,
+    }))
+}

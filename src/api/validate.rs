@@ -1,0 +1,97 @@
+//! Small input checks shared by the handlers, and the opaque pagination cursor.
+
+use super::AppError;
+
+/// Longest accepted id (section, measurement, weld).
+pub const MAX_ID_LEN: usize = 128;
+
+/// An id usable in a URL path: 1–128 of `A-Z a-z 0-9 . _ : -`, starting alphanumeric.
+pub fn check_id(value: &str) -> Result<(), String> {
+    if value.is_empty() || value.len() > MAX_ID_LEN {
+        return Err(format!("must be 1–{MAX_ID_LEN} characters"));
+    }
+    let ok_first = value
+        .chars()
+        .next()
+        .is_some_and(|c| c.is_ascii_alphanumeric());
+    if !ok_first
+        || !value
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b"._:-".contains(&b))
+    {
+        return Err(format!(
+            "'{}' may contain only letters, digits and . _ : - and must start with a letter or digit",
+            value.chars().take(40).collect::<String>()
+        ));
+    }
+    Ok(())
+}
+
+/// A free-text label: 1–`max` characters, no control characters.
+pub fn check_label(value: &str, max: usize) -> Result<(), String> {
+    let n = value.chars().count();
+    if n == 0 || n > max {
+        return Err(format!("must be 1–{max} characters"));
+    }
+    if value.chars().any(char::is_control) {
+        return Err("must not contain control characters".into());
+    }
+    Ok(())
+}
+
+/// A finite number within `[lo, hi]`.
+pub fn check_range(value: f64, lo: f64, hi: f64) -> Result<(), String> {
+    if !value.is_finite() {
+        return Err(format!("{value} is not a finite number"));
+    }
+    if !(lo..=hi).contains(&value) {
+        return Err(format!("{value} is outside {lo}–{hi}"));
+    }
+    Ok(())
+}
+
+/// Encodes an offset as an opaque cursor.
+pub fn encode_cursor(offset: i64) -> String {
+    format!("o{offset:x}")
+}
+
+/// Decodes a cursor from [`encode_cursor`]; a missing cursor is offset 0.
+pub fn decode_cursor(cursor: Option<&str>) -> Result<i64, AppError> {
+    match cursor {
+        None | Some("") => Ok(0),
+        Some(c) => c
+            .strip_prefix('o')
+            .and_then(|h| i64::from_str_radix(h, 16).ok())
+            .filter(|o| *o >= 0)
+            .ok_or_else(|| AppError::invalid_field("cursor", "not a cursor returned by this API")),
+    }
+}
+
+/// A page size within 1..=max (default `default`).
+pub fn check_limit(limit: Option<i64>, default: i64, max: i64) -> Result<i64, AppError> {
+    match limit {
+        None => Ok(default),
+        Some(l) if (1..=max).contains(&l) => Ok(l),
+        Some(l) => Err(AppError::invalid_field(
+            "limit",
+            format!("{l} is outside 1–{max}"),
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_and_cursors() {
+        assert!(check_id("A-12.b:c_d").is_ok());
+        assert!(check_id("").is_err());
+        assert!(check_id("-x").is_err());
+        assert!(check_id("a/b").is_err());
+        assert!(check_id(&"a".repeat(129)).is_err());
+        assert_eq!(decode_cursor(Some(&encode_cursor(300))).unwrap(), 300);
+        assert!(decode_cursor(Some("zz")).is_err());
+        assert_eq!(decode_cursor(None).unwrap(), 0);
+    }
+}

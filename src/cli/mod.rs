@@ -1,0 +1,65 @@
+//! Command-line interface: one subcommand per job. `main.rs` only calls [`run`].
+
+pub mod bench;
+pub mod compute;
+pub mod demo;
+pub mod serve;
+pub mod token;
+
+use clap::{Parser, Subcommand};
+
+/// A failed command: a one-line message and the process exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// Bad input or arguments: exit code 2.
+    #[error("{0}")]
+    Usage(String),
+    /// The command could not complete for another reason: exit code 1.
+    #[error("{0}")]
+    Runtime(String),
+}
+
+impl CliError {
+    /// Process exit code for this error.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            CliError::Usage(_) => 2,
+            CliError::Runtime(_) => 1,
+        }
+    }
+}
+
+/// weldforce: dynamic wheel–rail contact forces at rail welds (Steenbergen 2008).
+#[derive(Debug, Parser)]
+#[command(name = "weldforce", version, about)]
+pub struct Cli {
+    /// The job to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Compute geometry metrics and contact forces of weld profile files.
+    Compute(compute::ComputeArgs),
+    /// Measure engine throughput (evaluations per second) on synthetic welds.
+    Bench(bench::BenchArgs),
+    /// Run the HTTP service over SQLite.
+    Serve(serve::ServeArgs),
+    /// Manage API tokens.
+    Token(token::TokenArgs),
+    /// Start the service on a fresh database seeded with a synthetic demo network.
+    Demo(demo::DemoArgs),
+}
+
+/// Parses the command line and runs the chosen subcommand.
+pub fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Command::Compute(a) => compute::run(a),
+        Command::Bench(a) => bench::run(a),
+        Command::Serve(a) => serve::run(a),
+        Command::Token(a) => token::run(a),
+        Command::Demo(a) => demo::run(a),
+    }
+}

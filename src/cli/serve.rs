@@ -1,0 +1,197 @@
+//! `weldforce serve`: the HTTP service over SQLite with background workers.
+
+use super::CliError;
+use crate::analysis::{AnalysisConfig, MAX_SPEED_KMH, MIN_SPEED_KMH};
+use crate::api::{self, AppState, ServiceConfig, DEFAULT_BODY_LIMIT_BYTES};
+use crate::geometry::{check_smoothing, QiTable};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Arguments of `weldforce serve`.
+#[derive(Debug, clap::Args)]
+pub struct ServeArgs {
+    /// Address and port to listen on.
+    #[arg(long, env = "WELDFORCE_LISTEN", default_value = "127.0.0.1:8080", value_name = "ADDR:PORT")]
+    pub listen: String,
+    /// SQLite database file; created and migrated on start.
+    #[arg(long, env = "WELDFORCE_DATABASE", default_value = "weldforce.db", value_name = "PATH")]
+    pub database: PathBuf,
+    /// Computation threads (default: the number of cores).
+    #[arg(long, env = "WELDFORCE_WORKERS", value_name = "N")]
+    pub workers: Option<usize>,
+    /// Speeds computed for every weld, km/h, comma-separated; each section's line speed is always added.
+    #[arg(long, env = "WELDFORCE_SPEEDS_KMH", default_value = "40,80,140,200,300", value_name = "LIST")]
+    pub speeds_kmh: String,
+    /// QI limit table: admissible 25 mm inclination per speed, `SPEED_KMH:MRAD,...`.
+    #[arg(long, env = "WELDFORCE_QI_TABLE", default_value = "40:3.2,300:1.0", value_name = "TABLE")]
+    pub qi_table: String,
+    /// Width of the contact-patch running average (odd, 1–51).
+    #[arg(long, env = "WELDFORCE_SMOOTHING_POINTS", default_value_t = 5, value_name = "N")]
+    pub smoothing_points: usize,
+    /// Largest accepted request body in bytes (larger: 413).
+    #[arg(long, env = "WELDFORCE_BODY_LIMIT_BYTES", default_value_t = DEFAULT_BODY_LIMIT_BYTES, value_name = "BYTES")]
+    pub body_limit_bytes: usize,
+    /// Most measurements in one upload batch.
+    #[arg(long, env = "WELDFORCE_MAX_BATCH", default_value_t = 10_000, value_name = "N")]
+    pub max_batch: usize,
+    /// Allow reads (GET of sections, measurements, welds, jobs, statistics, dashboard) without a token.
+    #[arg(long, env = "WELDFORCE_PUBLIC_READ", value_parser = clap::builder::BoolishValueParser::new(), default_value_t = false, num_args = 0..=1, default_missing_value = "true")]
+    pub public_read: bool,
+    /// Lease of a claimed computation (seconds); extended while computing, re-queued when expired.
+    #[arg(long, env = "WELDFORCE_LEASE_SECS", default_value_t = 30, value_name = "SECONDS")]
+    pub lease_secs: u64,
+    /// Attempts before a measurement's computation is marked failed.
+    #[arg(long, env = "WELDFORCE_MAX_ATTEMPTS", default_value_t = 3, value_name = "N")]
+    pub max_attempts: u32,
+    /// Log format: `text` or `json` (level from RUST_LOG, default info).
+    #[arg(long, env = "WELDFORCE_LOG_FORMAT", default_value = "text", value_name = "FORMAT")]
+    pub log_format: String,
+}
+
+/// Parses a comma-separated speed list (km/h).
+pub fn parse_speeds(s: &str) -> Result<Vec<f64>, String> {
+    let mut out = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let v: f64 = part
+            .parse()
+            .map_err(|_| format!("speed '{part}' is not a number"))?;
+        if !(v.is_finite() && (MIN_SPEED_KMH..=MAX_SPEED_KMH).contains(&v)) {
+            return Err(format!(
+                "speed {v} km/h is outside {MIN_SPEED_KMH}–{MAX_SPEED_KMH} km/h"
+            ));
+        }
+        out.push(v);
+    }
+    if out.is_empty() {
+        return Err("the speed list is empty".into());
+    }
+    out.sort_by(f64::total_cmp);
+    out.dedup();
+    Ok(out)
+}
+
+impl ServeArgs {
+    /// The service configuration these arguments describe.
+    pub fn config(&self) -> Result<ServiceConfig, CliError> {
+        let listen: SocketAddr = self.listen.parse().map_err(|_| {
+            CliError::Usage(format!("--listen '{}' is not ADDR:PORT", self.listen))
+        })?;
+        let speeds_kmh = parse_speeds(&self.speeds_kmh)
+            .map_err(|e| CliError::Usage(format!("--speeds-kmh: {e}")))?;
+        let qi_table = QiTable::parse(&self.qi_table)
+            .map_err(|e| CliError::Usage(format!("--qi-table: {e}")))?;
+        check_smoothing(self.smoothing_points)
+            .map_err(|e| CliError::Usage(format!("--smoothing-points: {e}")))?;
+        let defaults = ServiceConfig::default();
+        let workers = self.workers.unwrap_or(defaults.workers);
+        if !(1..=256).contains(&workers) {
+            return Err(CliError::Usage(format!("--workers {workers} is outside 1–256")));
+        }
+        if self.body_limit_bytes < 1024 {
+            return Err(CliError::Usage("--body-limit-bytes must be at least 1024".into()));
+        }
+        if !(1..=1_000_000).contains(&self.max_batch) {
+            return Err(CliError::Usage("--max-batch must be 1–1000000".into()));
+        }
+        if !(2..=86_400).contains(&self.lease_secs) {
+            return Err(CliError::Usage("--lease-secs must be 2–86400".into()));
+        }
+        if !(1..=100).contains(&self.max_attempts) {
+            return Err(CliError::Usage("--max-attempts must be 1–100".into()));
+        }
+        if !matches!(self.log_format.as_str(), "text" | "json") {
+            return Err(CliError::Usage(format!(
+                "--log-format '{}' is not text or json",
+                self.log_format
+            )));
+        }
+        Ok(ServiceConfig {
+            listen,
+            database: self.database.clone(),
+            workers,
+            speeds_kmh,
+            analysis: AnalysisConfig {
+                smoothing_points: self.smoothing_points,
+                qi_table,
+            },
+            body_limit_bytes: self.body_limit_bytes,
+            max_batch_measurements: self.max_batch,
+            public_read: self.public_read,
+            lease_secs: self.lease_secs,
+            max_attempts: self.max_attempts,
+            ..defaults
+        })
+    }
+}
+
+/// Installs the log subscriber (text or JSON lines on stderr, level from RUST_LOG).
+pub fn init_logging(format: &str) {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    // A second initialisation (tests, demo) keeps the first subscriber.
+    let _ = if format == "json" {
+        builder.json().try_init()
+    } else {
+        builder.with_ansi(false).try_init()
+    };
+}
+
+/// Resolves on SIGINT or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => {},
+        _ = term => {},
+    }
+    tracing::info!("shutdown signal received: no new requests or jobs; finishing the ones in hand");
+}
+
+/// Serves `config` until SIGINT/SIGTERM: HTTP, workers and a graceful stop.
+pub async fn serve(config: ServiceConfig) -> Result<(), CliError> {
+    let listen = config.listen;
+    let state = AppState::new(config).await.map_err(|e| {
+        CliError::Runtime(format!("cannot open the database: {e}"))
+    })?;
+    let listener = tokio::net::TcpListener::bind(listen)
+        .await
+        .map_err(|e| CliError::Runtime(format!("cannot listen on {listen}: {e}")))?;
+    let addr = listener.local_addr().unwrap_or(listen);
+    let workers = crate::jobs::start_workers(&state);
+    tracing::info!(%addr, database = %state.config.database.display(), workers = state.config.workers, "weldforce serving");
+    println!("listening on http://{addr}");
+    let app = api::router(state.clone());
+    let served = axum::serve(listener, app)
+        .with_graceful_shutdown(shutdown_signal())
+        .await;
+    workers.shutdown(Duration::from_secs(30)).await;
+    state.db.close().await;
+    served.map_err(|e| CliError::Runtime(format!("server error: {e}")))
+}
+
+/// Runs `weldforce serve`.
+pub fn run(args: ServeArgs) -> Result<(), CliError> {
+    let config = args.config()?;
+    init_logging(&args.log_format);
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| CliError::Runtime(format!("cannot start the runtime: {e}")))?;
+    rt.block_on(serve(config))
+}

@@ -1,0 +1,798 @@
+//! A small server-side SVG chart writer: axes with units and ticks, legends, scatter points,
+//! lines and filled densities, linear or logarithmic scales. No JavaScript, no fonts to load:
+//! the output is an inline `<svg>` element a browser renders as it is.
+
+use std::fmt::Write as _;
+
+/// Escapes text for use in SVG/HTML text and attribute values.
+pub fn escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&#39;"),
+            _ => out.push(c),
+        }
+    }
+    out
+}
+
+/// Colour-blind-friendly palette (Okabe–Ito), in series order.
+pub const PALETTE: [&str; 8] = [
+    "#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442",
+];
+
+/// The colour of series number `i`.
+pub fn colour(i: usize) -> &'static str {
+    PALETTE[i % PALETTE.len()]
+}
+
+/// How an axis maps values to positions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scale {
+    /// Linear.
+    Linear,
+    /// Base-10 logarithmic; non-positive values are left out.
+    Log,
+}
+
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mark {
+    /// Circles of the given radius (px).
+    Points(f64),
+    /// A polyline through the points in order.
+    Line,
+    /// A dashed polyline.
+    Dashed,
+    /// A polyline filled down to y = 0 (densities).
+    Area,
+}
+
+/// One data series.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend text.
+    pub name: String,
+    /// Stroke/fill colour.
+    pub colour: String,
+    /// How to draw it.
+    pub mark: Mark,
+    /// (x, y) in data units.
+    pub points: Vec<(f64, f64)>,
+    /// Optional link for each point (same length as points, or empty).
+    pub links: Vec<String>,
+}
+
+/// A chart in the making; [`Chart::render`] writes the SVG.
+#[derive(Debug, Clone)]
+pub struct Chart {
+    title: String,
+    x_label: String,
+    y_label: String,
+    x_scale: Scale,
+    y_scale: Scale,
+    x_range: Option<(f64, f64)>,
+    y_range: Option<(f64, f64)>,
+    width: f64,
+    height: f64,
+    series: Vec<Series>,
+    vlines: Vec<(f64, String)>,
+    hlines: Vec<(f64, String)>,
+    id: String,
+    legend: LegendPos,
+    y_floor: Option<f64>,
+}
+
+/// Where the legend goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LegendPos {
+    /// A box in the top left corner of the plot area (data rising to the right).
+    TopLeft,
+    /// A box in the top right corner (data peaking on the left, e.g. densities).
+    TopRight,
+    /// Rows under the chart (busy time histories).
+    Below,
+}
+
+/// One legend entry: a marker and the series name, baseline at y.
+fn legend_item(out: &mut String, x: f64, y: f64, s: &Series) {
+    let col = escape(&s.colour);
+    match s.mark {
+        Mark::Points(_) => {
+            let _ = write!(
+                out,
+                "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3.5\" fill=\"{col}\"/>",
+                x + 12.0,
+                y - 4.0
+            );
+        }
+        Mark::Dashed => {
+            let _ = write!(out, "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{col}\" stroke-width=\"2\" stroke-dasharray=\"5 3\"/>", x + 4.0, y - 4.0, x + 20.0, y - 4.0);
+        }
+        _ => {
+            let _ = write!(out, "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{col}\" stroke-width=\"2\"/>", x + 4.0, y - 4.0, x + 20.0, y - 4.0);
+        }
+    }
+    let _ = write!(
+        out,
+        "<text x=\"{:.1}\" y=\"{y:.1}\">{}</text>",
+        x + 26.0,
+        escape(&s.name)
+    );
+}
+
+const MARGIN_LEFT: f64 = 64.0;
+const MARGIN_RIGHT: f64 = 16.0;
+const MARGIN_TOP: f64 = 34.0;
+const MARGIN_BOTTOM: f64 = 48.0;
+
+impl Chart {
+    /// A chart with a title and axis labels (put the unit in the label, e.g. "force (kN)").
+    pub fn new(title: &str, x_label: &str, y_label: &str) -> Self {
+        Self {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            x_scale: Scale::Linear,
+            y_scale: Scale::Linear,
+            x_range: None,
+            y_range: None,
+            width: 640.0,
+            height: 380.0,
+            series: Vec::new(),
+            vlines: Vec::new(),
+            hlines: Vec::new(),
+            id: String::new(),
+            legend: LegendPos::TopLeft,
+            y_floor: None,
+        }
+    }
+
+    /// Sets an id attribute on the `<svg>` (for links and tests).
+    pub fn id(mut self, id: &str) -> Self {
+        self.id = id.into();
+        self
+    }
+
+    /// Sets the drawing size in px (the SVG scales to its container).
+    pub fn size(mut self, width: f64, height: f64) -> Self {
+        self.width = width.max(200.0);
+        self.height = height.max(150.0);
+        self
+    }
+
+    /// Sets the x scale.
+    pub fn x_scale(mut self, s: Scale) -> Self {
+        self.x_scale = s;
+        self
+    }
+
+    /// Sets the y scale.
+    pub fn y_scale(mut self, s: Scale) -> Self {
+        self.y_scale = s;
+        self
+    }
+
+    /// Fixes the x range instead of fitting it to the data.
+    pub fn x_range(mut self, lo: f64, hi: f64) -> Self {
+        self.x_range = Some((lo, hi));
+        self
+    }
+
+    /// Fixes the y range instead of fitting it to the data.
+    pub fn y_range(mut self, lo: f64, hi: f64) -> Self {
+        self.y_range = Some((lo, hi));
+        self
+    }
+
+    /// Places the legend.
+    pub fn legend(mut self, pos: LegendPos) -> Self {
+        self.legend = pos;
+        self
+    }
+
+    /// Keeps the fitted y range from going below `floor` (e.g. 0 for forces).
+    pub fn y_at_least(mut self, floor: f64) -> Self {
+        self.y_floor = Some(floor);
+        self
+    }
+
+    /// Adds a series.
+    pub fn series(mut self, s: Series) -> Self {
+        self.series.push(s);
+        self
+    }
+
+    /// Adds a scatter series in the next palette colour.
+    pub fn points(self, name: &str, pts: Vec<(f64, f64)>) -> Self {
+        let c = colour(self.series.len());
+        self.series(Series {
+            name: name.into(),
+            colour: c.into(),
+            mark: Mark::Points(2.5),
+            points: pts,
+            links: Vec::new(),
+        })
+    }
+
+    /// Adds a line series in the next palette colour.
+    pub fn line(self, name: &str, pts: Vec<(f64, f64)>) -> Self {
+        let c = colour(self.series.len());
+        self.series(Series {
+            name: name.into(),
+            colour: c.into(),
+            mark: Mark::Line,
+            points: pts,
+            links: Vec::new(),
+        })
+    }
+
+    /// Adds a labelled vertical reference line at x.
+    pub fn vline(mut self, x: f64, label: &str) -> Self {
+        self.vlines.push((x, label.into()));
+        self
+    }
+
+    /// Adds a labelled horizontal reference line at y.
+    pub fn hline(mut self, y: f64, label: &str) -> Self {
+        self.hlines.push((y, label.into()));
+        self
+    }
+
+    fn usable(v: f64, scale: Scale) -> bool {
+        v.is_finite() && (scale == Scale::Linear || v > 0.0)
+    }
+
+    /// Data range of one coordinate over all series and reference lines.
+    fn data_range(
+        &self,
+        pick: impl Fn(&(f64, f64)) -> f64,
+        scale: Scale,
+        refs: &[f64],
+    ) -> Option<(f64, f64)> {
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        let vals = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(&pick))
+            .chain(refs.iter().copied());
+        for v in vals {
+            if Self::usable(v, scale) {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+        (lo <= hi).then_some((lo, hi))
+    }
+
+    /// Writes the chart as an `<svg>` element.
+    pub fn render(&self) -> String {
+        let (w, h) = (self.width, self.height);
+        let pw = w - MARGIN_LEFT - MARGIN_RIGHT;
+        let ph = h - MARGIN_TOP - MARGIN_BOTTOM;
+        let mut out = String::new();
+        // Rows of a legend below the chart: items flow left to right.
+        let mut below_rows: Vec<Vec<(f64, &Series)>> = Vec::new();
+        if self.legend == LegendPos::Below {
+            let mut x = MARGIN_LEFT;
+            for s in self.series.iter().filter(|s| !s.name.is_empty()) {
+                let iw = s.name.chars().count() as f64 * 6.2 + 40.0;
+                if below_rows.is_empty() || (x + iw > w - MARGIN_RIGHT && x > MARGIN_LEFT) {
+                    below_rows.push(Vec::new());
+                    x = MARGIN_LEFT;
+                }
+                if let Some(r) = below_rows.last_mut() {
+                    r.push((x, s));
+                }
+                x += iw;
+            }
+        }
+        let total_h =
+            h + below_rows.len() as f64 * 16.0 + if below_rows.is_empty() { 0.0 } else { 6.0 };
+        let id_attr = if self.id.is_empty() {
+            String::new()
+        } else {
+            format!(" id=\"{}\"", escape(&self.id))
+        };
+        let _ = write!(
+            out,
+            "<svg xmlns=\"http://www.w3.org/2000/svg\"{id_attr} class=\"chart\" viewBox=\"0 0 {w} {total_h}\" \
+             width=\"{w}\" height=\"{total_h}\" role=\"img\" aria-label=\"{t}\" font-family=\"system-ui,sans-serif\" font-size=\"11\">\
+             <title>{t}</title>",
+            t = escape(&self.title)
+        );
+        let _ = write!(
+            out,
+            "<text x=\"{}\" y=\"18\" text-anchor=\"middle\" font-size=\"13\" font-weight=\"600\">{}</text>",
+            w / 2.0,
+            escape(&self.title)
+        );
+        let xr = self.x_range.or_else(|| {
+            let refs: Vec<f64> = self.vlines.iter().map(|v| v.0).collect();
+            self.data_range(|p| p.0, self.x_scale, &refs)
+        });
+        let yr = self.y_range.or_else(|| {
+            let refs: Vec<f64> = self.hlines.iter().map(|v| v.0).collect();
+            self.data_range(|p| p.1, self.y_scale, &refs)
+                .map(|(lo, hi)| match self.y_floor {
+                    Some(f) if hi > f => (lo.max(f), hi),
+                    _ => (lo, hi),
+                })
+        });
+        let (Some(xr), Some(yr)) = (xr, yr) else {
+            let _ = write!(
+                out,
+                "<rect x=\"{MARGIN_LEFT}\" y=\"{MARGIN_TOP}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"#bbb\"/>\
+                 <text class=\"no-data\" x=\"{}\" y=\"{}\" text-anchor=\"middle\" fill=\"#666\">no data</text></svg>",
+                MARGIN_LEFT + pw / 2.0,
+                MARGIN_TOP + ph / 2.0
+            );
+            return out;
+        };
+        let xa = Axis::new(xr, self.x_scale, self.x_range.is_some());
+        let ya = Axis::new(yr, self.y_scale, self.y_range.is_some());
+        let px = |x: f64| MARGIN_LEFT + xa.frac(x) * pw;
+        let py = |y: f64| MARGIN_TOP + (1.0 - ya.frac(y)) * ph;
+
+        // Frame, grid and ticks.
+        let _ = write!(
+            out,
+            "<rect x=\"{MARGIN_LEFT}\" y=\"{MARGIN_TOP}\" width=\"{pw}\" height=\"{ph}\" fill=\"#fff\" stroke=\"#888\"/>"
+        );
+        out.push_str("<g class=\"x-axis\">");
+        for t in xa.ticks() {
+            let x = px(t);
+            let _ = write!(
+                out,
+                "<line x1=\"{x:.1}\" y1=\"{MARGIN_TOP}\" x2=\"{x:.1}\" y2=\"{:.1}\" stroke=\"#eee\"/>\
+                 <line x1=\"{x:.1}\" y1=\"{b:.1}\" x2=\"{x:.1}\" y2=\"{:.1}\" stroke=\"#888\"/>\
+                 <text class=\"tick\" x=\"{x:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>",
+                MARGIN_TOP + ph,
+                MARGIN_TOP + ph + 4.0,
+                MARGIN_TOP + ph + 16.0,
+                escape(&fmt_tick(t)),
+                b = MARGIN_TOP + ph,
+            );
+        }
+        let _ = write!(
+            out,
+            "<text class=\"axis-label\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" font-size=\"12\">{}</text></g>",
+            MARGIN_LEFT + pw / 2.0,
+            h - 10.0,
+            escape(&self.x_label)
+        );
+        out.push_str("<g class=\"y-axis\">");
+        for t in ya.ticks() {
+            let y = py(t);
+            let _ = write!(
+                out,
+                "<line x1=\"{MARGIN_LEFT}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#eee\"/>\
+                 <line x1=\"{:.1}\" y1=\"{y:.1}\" x2=\"{MARGIN_LEFT}\" y2=\"{y:.1}\" stroke=\"#888\"/>\
+                 <text class=\"tick\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>",
+                MARGIN_LEFT + pw,
+                MARGIN_LEFT - 4.0,
+                MARGIN_LEFT - 6.0,
+                y + 3.5,
+                escape(&fmt_tick(t))
+            );
+        }
+        let _ = write!(
+            out,
+            "<text class=\"axis-label\" transform=\"translate(14 {:.1}) rotate(-90)\" text-anchor=\"middle\" font-size=\"12\">{}</text></g>",
+            MARGIN_TOP + ph / 2.0,
+            escape(&self.y_label)
+        );
+
+        // Reference lines.
+        for (x, label) in &self.vlines {
+            if xa.contains(*x) {
+                let vx = px(*x);
+                let _ = write!(
+                    out,
+                    "<line class=\"ref\" x1=\"{vx:.1}\" y1=\"{MARGIN_TOP}\" x2=\"{vx:.1}\" y2=\"{:.1}\" stroke=\"#c00\" stroke-dasharray=\"4 3\"/>\
+                     <text x=\"{:.1}\" y=\"{:.1}\" fill=\"#c00\">{}</text>",
+                    MARGIN_TOP + ph,
+                    vx + 3.0,
+                    MARGIN_TOP + 12.0,
+                    escape(label)
+                );
+            }
+        }
+        for (y, label) in &self.hlines {
+            if ya.contains(*y) {
+                let vy = py(*y);
+                let _ = write!(
+                    out,
+                    "<line class=\"ref\" x1=\"{MARGIN_LEFT}\" y1=\"{vy:.1}\" x2=\"{:.1}\" y2=\"{vy:.1}\" stroke=\"#c00\" stroke-dasharray=\"4 3\"/>\
+                     <text x=\"{:.1}\" y=\"{:.1}\" fill=\"#c00\" text-anchor=\"end\">{}</text>",
+                    MARGIN_LEFT + pw,
+                    MARGIN_LEFT + pw - 3.0,
+                    vy - 3.0,
+                    escape(label)
+                );
+            }
+        }
+
+        // Data, clipped to the plot area.
+        let clip = format!("clip{}", clip_id(&self.title, &self.id));
+        let _ = write!(
+            out,
+            "<clipPath id=\"{clip}\"><rect x=\"{MARGIN_LEFT}\" y=\"{MARGIN_TOP}\" width=\"{pw}\" height=\"{ph}\"/></clipPath><g clip-path=\"url(#{clip})\">"
+        );
+        for (si, s) in self.series.iter().enumerate() {
+            let pts: Vec<(usize, f64, f64)> = s
+                .points
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| Self::usable(p.0, self.x_scale) && Self::usable(p.1, self.y_scale))
+                .map(|(i, p)| (i, px(p.0), py(p.1)))
+                .collect();
+            let name = escape(&s.name);
+            let col = escape(&s.colour);
+            match s.mark {
+                Mark::Points(r) => {
+                    let _ = write!(out, "<g class=\"series points\" data-series=\"{si}\" data-n=\"{}\" fill=\"{col}\" fill-opacity=\"0.7\">", pts.len());
+                    for (i, x, y) in &pts {
+                        let circle =
+                            format!("<circle class=\"pt\" cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"{r}\"/>");
+                        match s.links.get(*i) {
+                            Some(href) => {
+                                let _ = write!(out, "<a href=\"{}\">{circle}</a>", escape(href));
+                            }
+                            None => out.push_str(&circle),
+                        }
+                    }
+                    out.push_str("</g>");
+                }
+                Mark::Line | Mark::Dashed | Mark::Area => {
+                    if pts.is_empty() {
+                        continue;
+                    }
+                    let mut d = String::new();
+                    for (k, (_, x, y)) in pts.iter().enumerate() {
+                        let _ = write!(d, "{}{x:.1},{y:.1}", if k == 0 { "M" } else { " L" });
+                    }
+                    if s.mark == Mark::Area {
+                        let base = py(if ya.contains(0.0) { 0.0 } else { ya.lo_value() });
+                        let (first, last) = (pts[0].1, pts[pts.len() - 1].1);
+                        let _ = write!(
+                            out,
+                            "<path class=\"area\" d=\"{d} L{last:.1},{base:.1} L{first:.1},{base:.1} Z\" fill=\"{col}\" fill-opacity=\"0.12\" stroke=\"none\"/>"
+                        );
+                    }
+                    let dash = if s.mark == Mark::Dashed {
+                        " stroke-dasharray=\"6 4\""
+                    } else {
+                        ""
+                    };
+                    let _ = write!(
+                        out,
+                        "<path class=\"series line\" data-series=\"{si}\" data-n=\"{}\" d=\"{d}\" fill=\"none\" stroke=\"{col}\" stroke-width=\"1.6\"{dash}><title>{name}</title></path>",
+                        pts.len()
+                    );
+                }
+            }
+        }
+        out.push_str("</g>");
+
+        // Legend: a box inside the plot area, or rows under the axis label.
+        let named: Vec<&Series> = self.series.iter().filter(|s| !s.name.is_empty()).collect();
+        if !named.is_empty() {
+            out.push_str("<g class=\"legend\">");
+            match self.legend {
+                LegendPos::Below => {
+                    for (row, items) in below_rows.iter().enumerate() {
+                        let y = h + 14.0 + row as f64 * 16.0;
+                        for (x, s) in items {
+                            legend_item(&mut out, *x, y, s);
+                        }
+                    }
+                }
+                LegendPos::TopLeft | LegendPos::TopRight => {
+                    let longest = named
+                        .iter()
+                        .map(|s| s.name.chars().count())
+                        .max()
+                        .unwrap_or(0) as f64;
+                    let lw = (longest * 6.2 + 30.0).min(pw - 16.0);
+                    let lh = named.len() as f64 * 15.0 + 6.0;
+                    let lx = if self.legend == LegendPos::TopRight {
+                        MARGIN_LEFT + pw - 8.0 - lw
+                    } else {
+                        MARGIN_LEFT + 8.0
+                    };
+                    let ly = MARGIN_TOP + 8.0;
+                    let _ = write!(
+                        out,
+                        "<rect x=\"{lx:.1}\" y=\"{ly}\" width=\"{lw:.0}\" height=\"{lh}\" fill=\"#fff\" fill-opacity=\"0.85\" stroke=\"#ccc\"/>"
+                    );
+                    for (k, s) in named.iter().enumerate() {
+                        legend_item(&mut out, lx, ly + 13.0 + k as f64 * 15.0, s);
+                    }
+                }
+            }
+            out.push_str("</g>");
+        }
+        out.push_str("</svg>");
+        out
+    }
+}
+
+/// A short deterministic id fragment so several charts on one page do not share a clip path.
+fn clip_id(title: &str, id: &str) -> String {
+    // FNV-1a: stable across runs, no dependency.
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in title.bytes().chain(id.bytes()) {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{:x}", h & 0xffff_ffff)
+}
+
+/// Tick label: few digits, no trailing zeros, no "-0".
+pub fn fmt_tick(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    let a = v.abs();
+    let s = if !(1e-3..1e6).contains(&a) {
+        format!("{v:.0e}")
+    } else if a >= 100.0 {
+        format!("{v:.0}")
+    } else {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    };
+    if s == "-0" {
+        "0".into()
+    } else {
+        s
+    }
+}
+
+/// The mapping of one axis.
+#[derive(Debug, Clone, Copy)]
+struct Axis {
+    lo: f64,
+    hi: f64,
+    scale: Scale,
+    step: f64,
+}
+
+impl Axis {
+    /// An axis covering [lo, hi], widened to nice tick values unless the range is fixed.
+    fn new((lo, hi): (f64, f64), scale: Scale, fixed: bool) -> Self {
+        match scale {
+            Scale::Linear => {
+                let (mut lo, mut hi) = (lo, hi);
+                if hi - lo <= f64::EPSILON * hi.abs().max(1.0) {
+                    let pad = if lo == 0.0 { 1.0 } else { lo.abs() * 0.1 };
+                    lo -= pad;
+                    hi += pad;
+                }
+                let step = nice_step((hi - lo) / 6.0);
+                if !fixed {
+                    lo = (lo / step).floor() * step;
+                    hi = (hi / step).ceil() * step;
+                }
+                Self {
+                    lo,
+                    hi,
+                    scale,
+                    step,
+                }
+            }
+            Scale::Log => {
+                let (mut l, mut h) = (lo.max(1e-300).log10(), hi.max(1e-300).log10());
+                if !fixed {
+                    l = l.floor();
+                    h = h.ceil();
+                }
+                if h - l < 1e-9 {
+                    l -= 0.5;
+                    h += 0.5;
+                }
+                Self {
+                    lo: l,
+                    hi: h,
+                    scale,
+                    step: 1.0,
+                }
+            }
+        }
+    }
+
+    /// Position of a value as a fraction of the axis length.
+    fn frac(&self, v: f64) -> f64 {
+        let t = match self.scale {
+            Scale::Linear => v,
+            Scale::Log => v.log10(),
+        };
+        (t - self.lo) / (self.hi - self.lo)
+    }
+
+    fn contains(&self, v: f64) -> bool {
+        let f = self.frac(v);
+        f.is_finite() && (-1e-9..=1.0 + 1e-9).contains(&f)
+    }
+
+    /// The data value at the low end.
+    fn lo_value(&self) -> f64 {
+        match self.scale {
+            Scale::Linear => self.lo,
+            Scale::Log => 10f64.powf(self.lo),
+        }
+    }
+
+    /// Tick values in data units.
+    fn ticks(&self) -> Vec<f64> {
+        match self.scale {
+            Scale::Linear => {
+                let first = (self.lo / self.step - 1e-9).ceil() as i64;
+                let last = (self.hi / self.step + 1e-9).floor() as i64;
+                (first..=last).map(|k| k as f64 * self.step).collect()
+            }
+            Scale::Log => {
+                let mut out = Vec::new();
+                let decades = self.hi - self.lo;
+                let mults: &[f64] = if decades <= 3.0 {
+                    &[1.0, 2.0, 5.0]
+                } else {
+                    &[1.0]
+                };
+                let mut d = self.lo.floor() as i32;
+                while (d as f64) <= self.hi.ceil() {
+                    for m in mults {
+                        let v = m * 10f64.powi(d);
+                        let t = v.log10();
+                        if t >= self.lo - 1e-9 && t <= self.hi + 1e-9 {
+                            out.push(v);
+                        }
+                    }
+                    d += 1;
+                }
+                out
+            }
+        }
+    }
+}
+
+/// A 1, 2 or 5 × 10^k step close to `raw`.
+fn nice_step(raw: f64) -> f64 {
+    if !(raw.is_finite() && raw > 0.0) {
+        return 1.0;
+    }
+    let mag = 10f64.powf(raw.log10().floor());
+    let f = raw / mag;
+    let n = if f < 1.5 {
+        1.0
+    } else if f < 3.5 {
+        2.0
+    } else if f < 7.5 {
+        5.0
+    } else {
+        10.0
+    };
+    n * mag
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn escapes_markup() {
+        assert_eq!(
+            escape("a<b & \"c\" 'd'>"),
+            "a&lt;b &amp; &quot;c&quot; &#39;d&#39;&gt;"
+        );
+        let svg = Chart::new("<script>", "x (mm)", "y & z")
+            .points("</svg>", vec![(1.0, 2.0)])
+            .render();
+        assert!(!svg.contains("<script>") && !svg.contains("</svg><"));
+        assert!(svg.contains("&lt;script&gt;") && svg.contains("y &amp; z"));
+    }
+
+    #[test]
+    fn ticks_are_nice_and_cover_the_data() {
+        let a = Axis::new((0.3, 9.7), Scale::Linear, false);
+        assert_eq!(a.ticks(), vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0]);
+        let a = Axis::new((-12.0, 31.0), Scale::Linear, false);
+        let t = a.ticks();
+        assert!(t[0] <= -12.0 && *t.last().unwrap() >= 31.0);
+        assert_eq!(a.step, 5.0);
+        assert!(t.windows(2).all(|w| (w[1] - w[0] - 5.0).abs() < 1e-9));
+        let a = Axis::new((0.8, 40.0), Scale::Log, false);
+        let t = a.ticks();
+        assert_eq!(t.first().copied(), Some(0.1));
+        assert!(t.contains(&2.0) && t.contains(&50.0) && t.contains(&100.0));
+        assert_eq!(nice_step(0.037), 0.05);
+        assert_eq!(fmt_tick(0.1 + 0.2), "0.3");
+        assert_eq!(fmt_tick(-0.0), "0");
+        assert_eq!(fmt_tick(1500.0), "1500");
+    }
+
+    #[test]
+    fn renders_points_lines_legend_and_axes() {
+        let svg = Chart::new("Force vs inclination", "inclination (mrad)", "force (kN)")
+            .id("scatter-140")
+            .points(
+                "140 km/h",
+                vec![(1.0, 10.0), (2.0, 21.0), (f64::NAN, 3.0), (3.0, 29.0)],
+            )
+            .line("F = 9.9 θ, R² = 0.99", vec![(0.0, 0.0), (3.0, 29.7)])
+            .vline(1.0, "limit")
+            .render();
+        assert!(svg.starts_with("<svg") && svg.ends_with("</svg>"));
+        assert_eq!(svg.matches("class=\"pt\"").count(), 3, "NaN point skipped");
+        assert!(svg.contains("data-n=\"3\"") && svg.contains("class=\"series line\""));
+        assert!(svg.contains("inclination (mrad)") && svg.contains("force (kN)"));
+        assert!(svg.contains("F = 9.9 θ, R² = 0.99") && svg.contains("class=\"legend\""));
+        assert!(svg.contains("id=\"scatter-140\"") && svg.contains("class=\"ref\""));
+        assert!(svg.matches("class=\"tick\"").count() >= 6);
+        // Every opening tag of the data group is closed: balanced <g>.
+        assert_eq!(svg.matches("<g").count(), svg.matches("</g>").count());
+    }
+
+    #[test]
+    fn log_scale_drops_non_positive_and_empty_says_so() {
+        let svg = Chart::new("t", "x", "y")
+            .x_scale(Scale::Log)
+            .points("p", vec![(0.0, 1.0), (-1.0, 1.0), (10.0, 2.0)])
+            .render();
+        assert_eq!(svg.matches("class=\"pt\"").count(), 1);
+        let empty = Chart::new("t", "x", "y").points("p", vec![]).render();
+        assert!(empty.contains("no data"));
+        // A single point (zero range) still gets a finite axis.
+        let one = Chart::new("t", "x", "y")
+            .points("p", vec![(5.0, 5.0)])
+            .render();
+        assert!(!one.contains("NaN") && one.contains("class=\"pt\""));
+    }
+
+    #[test]
+    fn legend_below_grows_the_drawing() {
+        let c = Chart::new("t", "x", "y")
+            .size(400.0, 300.0)
+            .line("first series", vec![(0.0, 0.0), (1.0, 1.0)])
+            .line("second series", vec![(0.0, 1.0), (1.0, 0.0)])
+            .line(
+                "third series with a long name",
+                vec![(0.0, 0.5), (1.0, 0.5)],
+            );
+        let inside = c.clone().render();
+        assert!(inside.contains("height=\"300\""));
+        let below = c.legend(LegendPos::Below).render();
+        // Three items of ~100–220 px do not fit one 400 px row: two rows of 16 px + 6.
+        assert!(below.contains("height=\"338\""), "{}", &below[..200]);
+        assert_eq!(below.matches("class=\"legend\"").count(), 1);
+        assert!(below.contains("third series with a long name"));
+        let floored = Chart::new("t", "x", "y")
+            .y_at_least(0.0)
+            .line("l", vec![(0.0, -0.6), (1.0, 50.0)])
+            .render();
+        assert!(!floored.contains(">-10<") && !floored.contains(">-20<"));
+    }
+
+    #[test]
+    fn area_and_links() {
+        let mut s = Series {
+            name: "density".into(),
+            colour: colour(0).into(),
+            mark: Mark::Area,
+            points: vec![(0.0, 0.0), (1.0, 0.5), (2.0, 0.1)],
+            links: vec![],
+        };
+        let svg = Chart::new("d", "x", "pdf").series(s.clone()).render();
+        assert!(svg.contains("class=\"area\"") && svg.ends_with("</svg>"));
+        s.mark = Mark::Points(3.0);
+        s.links = vec!["/a?x=1&y=2".into(), "/b".into(), "/c".into()];
+        let svg = Chart::new("d", "x", "pdf").series(s).render();
+        assert!(svg.contains("<a href=\"/a?x=1&amp;y=2\">"));
+    }
+}

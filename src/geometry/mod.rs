@@ -1,0 +1,14 @@
+//! Weld geometry: parsing and validation of trolley exports, the contact-patch filter,
+//! inclinations and the Quality Index (Section 7). No physics here.
+
+mod metrics;
+mod profile;
+
+pub use metrics::{
+    check_smoothing, inclinations, qi_lag, smooth, GeometryError, InclinationMetrics, QiTable,
+    QI_BASIS_MM,
+};
+pub use profile::{
+    detect_format, parse_csv, parse_profile_text, parse_railprof, Profile, ProfileError,
+    ProfileFormat, MAX_ABS_HEIGHT_MM, MAX_INTERVAL_MM, MAX_SAMPLES, MIN_INTERVAL_MM, MIN_SAMPLES,
+};

@@ -1,0 +1,349 @@
+//! A measured weld profile: validation and parsing of trolley exports
+//! (CSV `x_mm,z_mm` and RAILPROF-style ASCII `x vert hor`).
+
+/// Fewest samples a profile may have.
+pub const MIN_SAMPLES: usize = 10;
+/// Most samples a profile may have (a 20 m record at 1 mm, far beyond any straightedge).
+pub const MAX_SAMPLES: usize = 20_000;
+/// Smallest accepted sample spacing (mm).
+pub const MIN_INTERVAL_MM: f64 = 0.5;
+/// Largest accepted sample spacing (mm).
+pub const MAX_INTERVAL_MM: f64 = 50.0;
+/// Largest accepted absolute height (mm): anything larger is not a weld irregularity.
+pub const MAX_ABS_HEIGHT_MM: f64 = 20.0;
+/// Tolerated relative deviation of a sample spacing from the mean spacing.
+pub const UNIFORMITY_TOLERANCE: f64 = 0.01;
+
+/// Why a profile was rejected, with the 1-based data row where one applies.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}{reason}", row.map(|r| format!("row {r}: ")).unwrap_or_default())]
+pub struct ProfileError {
+    /// 1-based row (line of the file, or index + 1 of the height) where the problem is.
+    pub row: Option<usize>,
+    /// What is wrong, in words.
+    pub reason: String,
+}
+
+impl ProfileError {
+    fn at(row: usize, reason: impl Into<String>) -> Self {
+        Self {
+            row: Some(row),
+            reason: reason.into(),
+        }
+    }
+    fn whole(reason: impl Into<String>) -> Self {
+        Self {
+            row: None,
+            reason: reason.into(),
+        }
+    }
+}
+
+/// A validated vertical rail-head profile at uniform spacing (mm).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Profile {
+    /// Position of the first sample along the rail (mm).
+    pub x0_mm: f64,
+    /// Sample spacing (mm).
+    pub dx_mm: f64,
+    /// Heights (mm), positive up.
+    pub z_mm: Vec<f64>,
+}
+
+impl Profile {
+    /// A profile from heights at a known spacing, starting at x = 0.
+    pub fn from_heights(dx_mm: f64, z_mm: Vec<f64>) -> Result<Self, ProfileError> {
+        if !dx_mm.is_finite() || !(MIN_INTERVAL_MM..=MAX_INTERVAL_MM).contains(&dx_mm) {
+            return Err(ProfileError::whole(format!(
+                "sample interval {dx_mm} mm is outside {MIN_INTERVAL_MM}–{MAX_INTERVAL_MM} mm"
+            )));
+        }
+        check_heights(&z_mm, |i| i + 1)?;
+        Ok(Self {
+            x0_mm: 0.0,
+            dx_mm,
+            z_mm,
+        })
+    }
+
+    /// A profile from (x, z) pairs; `rows[i]` is the file row of pair `i` for messages.
+    pub fn from_xz_rows(x_mm: &[f64], z_mm: &[f64], rows: &[usize]) -> Result<Self, ProfileError> {
+        let row = |i: usize| rows.get(i).copied().unwrap_or(i + 1);
+        if x_mm.len() != z_mm.len() {
+            return Err(ProfileError::whole("x and z have different lengths"));
+        }
+        check_count(x_mm.len())?;
+        for (i, x) in x_mm.iter().enumerate() {
+            if !x.is_finite() {
+                return Err(ProfileError::at(row(i), format!("x = {x} is not finite")));
+            }
+        }
+        check_heights(z_mm, row)?;
+        for i in 1..x_mm.len() {
+            if x_mm[i] <= x_mm[i - 1] {
+                return Err(ProfileError::at(
+                    row(i),
+                    format!(
+                        "x is not strictly increasing ({} after {})",
+                        x_mm[i],
+                        x_mm[i - 1]
+                    ),
+                ));
+            }
+        }
+        let n = x_mm.len();
+        let dx = (x_mm[n - 1] - x_mm[0]) / (n - 1) as f64;
+        if !(MIN_INTERVAL_MM..=MAX_INTERVAL_MM).contains(&dx) {
+            return Err(ProfileError::whole(format!(
+                "sample interval {dx:.4} mm is outside {MIN_INTERVAL_MM}–{MAX_INTERVAL_MM} mm"
+            )));
+        }
+        for i in 1..n {
+            let step = x_mm[i] - x_mm[i - 1];
+            if ((step - dx) / dx).abs() > UNIFORMITY_TOLERANCE {
+                return Err(ProfileError::at(
+                    row(i),
+                    format!("x spacing {step} mm differs from the mean {dx:.4} mm by more than 1 %"),
+                ));
+            }
+        }
+        Ok(Self {
+            x0_mm: x_mm[0],
+            dx_mm: dx,
+            z_mm: z_mm.to_vec(),
+        })
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.z_mm.len()
+    }
+
+    /// True when the profile has no samples (never, once validated).
+    pub fn is_empty(&self) -> bool {
+        self.z_mm.is_empty()
+    }
+
+    /// Length of the profile from first to last sample (mm).
+    pub fn length_mm(&self) -> f64 {
+        self.dx_mm * (self.len().saturating_sub(1)) as f64
+    }
+
+    /// Position of sample `i` (mm).
+    pub fn x_mm(&self, i: usize) -> f64 {
+        self.x0_mm + self.dx_mm * i as f64
+    }
+}
+
+fn check_count(n: usize) -> Result<(), ProfileError> {
+    if n < MIN_SAMPLES {
+        return Err(ProfileError::whole(format!(
+            "{n} samples; at least {MIN_SAMPLES} are needed"
+        )));
+    }
+    if n > MAX_SAMPLES {
+        return Err(ProfileError::whole(format!(
+            "{n} samples; at most {MAX_SAMPLES} are accepted"
+        )));
+    }
+    Ok(())
+}
+
+fn check_heights(z_mm: &[f64], row: impl Fn(usize) -> usize) -> Result<(), ProfileError> {
+    check_count(z_mm.len())?;
+    for (i, z) in z_mm.iter().enumerate() {
+        if !z.is_finite() {
+            return Err(ProfileError::at(row(i), format!("height {z} is not finite")));
+        }
+        if z.abs() > MAX_ABS_HEIGHT_MM {
+            return Err(ProfileError::at(
+                row(i),
+                format!("|height| = {} mm exceeds {MAX_ABS_HEIGHT_MM} mm", z.abs()),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The text formats a trolley export comes in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProfileFormat {
+    /// CSV with header `x_mm,z_mm`.
+    Csv,
+    /// RAILPROF-style ASCII: whitespace-separated `x vert hor`, optional header line.
+    Railprof,
+}
+
+/// Detects the format of an export: a first non-empty line with a comma is CSV.
+pub fn detect_format(text: &str) -> ProfileFormat {
+    match text.lines().find(|l| !l.trim().is_empty()) {
+        Some(l) if l.contains(',') => ProfileFormat::Csv,
+        _ => ProfileFormat::Railprof,
+    }
+}
+
+/// Parses a CSV (`x_mm,z_mm`) or RAILPROF-style export into a validated profile.
+pub fn parse_profile_text(text: &str) -> Result<Profile, ProfileError> {
+    match detect_format(text) {
+        ProfileFormat::Csv => parse_csv(text),
+        ProfileFormat::Railprof => parse_railprof(text),
+    }
+}
+
+fn parse_number(field: &str, row: usize, what: &str) -> Result<f64, ProfileError> {
+    let t = field.trim();
+    t.parse::<f64>()
+        .map_err(|_| ProfileError::at(row, format!("{what} '{t}' is not a number")))
+}
+
+/// CSV with a header naming `x_mm` and `z_mm` (other columns ignored).
+pub fn parse_csv(text: &str) -> Result<Profile, ProfileError> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim_end_matches('\r')))
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (hrow, header) = lines
+        .next()
+        .ok_or_else(|| ProfileError::whole("the file is empty"))?;
+    let cols: Vec<String> = header
+        .split(',')
+        .map(|c| c.trim().trim_start_matches('\u{feff}').to_ascii_lowercase())
+        .collect();
+    let ix = cols.iter().position(|c| c == "x_mm");
+    let iz = cols.iter().position(|c| c == "z_mm");
+    let (ix, iz) = match (ix, iz) {
+        (Some(ix), Some(iz)) => (ix, iz),
+        _ => {
+            return Err(ProfileError::at(
+                hrow,
+                format!("CSV header must name x_mm and z_mm, got '{header}'"),
+            ))
+        }
+    };
+    let (mut xs, mut zs, mut rows) = (Vec::new(), Vec::new(), Vec::new());
+    for (row, line) in lines {
+        if xs.len() >= MAX_SAMPLES {
+            return Err(ProfileError::whole(format!(
+                "more than {MAX_SAMPLES} samples"
+            )));
+        }
+        let fields: Vec<&str> = line.split(',').collect();
+        if fields.len() != cols.len() {
+            return Err(ProfileError::at(
+                row,
+                format!("{} fields, the header has {}", fields.len(), cols.len()),
+            ));
+        }
+        xs.push(parse_number(fields[ix], row, "x_mm")?);
+        zs.push(parse_number(fields[iz], row, "z_mm")?);
+        rows.push(row);
+    }
+    Profile::from_xz_rows(&xs, &zs, &rows)
+}
+
+/// RAILPROF-style ASCII: whitespace-separated columns `x vert hor` (hor optional);
+/// a first line that is not numeric is a header. Lines starting with `#` are comments.
+pub fn parse_railprof(text: &str) -> Result<Profile, ProfileError> {
+    let (mut xs, mut zs, mut rows) = (Vec::new(), Vec::new(), Vec::new());
+    let mut seen_data = false;
+    for (i, raw) in text.lines().enumerate() {
+        let row = i + 1;
+        let line = raw.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        let numeric = fields.iter().all(|f| f.parse::<f64>().is_ok());
+        if !seen_data && !numeric {
+            // A header line such as "x vert hor".
+            seen_data = true;
+            continue;
+        }
+        seen_data = true;
+        if fields.len() < 2 || fields.len() > 3 {
+            return Err(ProfileError::at(
+                row,
+                format!("expected 2 or 3 columns (x vert hor), got {}", fields.len()),
+            ));
+        }
+        if xs.len() >= MAX_SAMPLES {
+            return Err(ProfileError::whole(format!(
+                "more than {MAX_SAMPLES} samples"
+            )));
+        }
+        xs.push(parse_number(fields[0], row, "x")?);
+        zs.push(parse_number(fields[1], row, "vert")?);
+        if let Some(h) = fields.get(2) {
+            parse_number(h, row, "hor")?;
+        }
+        rows.push(row);
+    }
+    Profile::from_xz_rows(&xs, &zs, &rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn csv(n: usize, dx: f64) -> String {
+        let mut s = String::from("x_mm,z_mm\n");
+        for i in 0..n {
+            s.push_str(&format!("{},{}\n", i as f64 * dx, (i as f64 * 0.1).sin() * 0.2));
+        }
+        s
+    }
+
+    #[test]
+    fn csv_and_railprof_are_detected_and_parsed() {
+        let p = parse_profile_text(&csv(201, 5.0)).unwrap();
+        assert_eq!(p.len(), 201);
+        assert!((p.dx_mm - 5.0).abs() < 1e-12);
+        let mut r = String::from("x vert hor\n");
+        for i in 0..241 {
+            r.push_str(&format!("{}  {:.3}  0.000\n", -600.0 + 5.0 * i as f64, 0.01 * i as f64 % 1.0));
+        }
+        let p = parse_profile_text(&r).unwrap();
+        assert_eq!(p.len(), 241);
+        assert_eq!(p.x0_mm, -600.0);
+        // Without header, two columns.
+        let p = parse_profile_text("0 0.1\n5 0.2\n10 0.1\n15 0\n20 0\n25 0\n30 0\n35 0\n40 0\n45 0\n").unwrap();
+        assert_eq!(p.len(), 10);
+    }
+
+    #[test]
+    fn bad_inputs_name_row_and_reason() {
+        let e = parse_profile_text("x_mm,z_mm\n0,1\n5,2\n").unwrap_err();
+        assert!(e.reason.contains("at least 10"), "{e}");
+        let mut s = csv(20, 5.0);
+        s = s.replace("\n25,", "\n24,");
+        let e = parse_profile_text(&s).unwrap_err();
+        assert!(e.to_string().contains("row"), "{e}");
+        let s = csv(20, 5.0).replacen("\n10,", "\n10,NaN\n11,", 1);
+        assert!(parse_profile_text(&s).is_err());
+        let s = csv(20, 5.0).replacen("\n10,", "\n10,25.0,", 1);
+        assert!(parse_profile_text(&s).is_err());
+        let s = csv(20, 5.0).replace("x_mm,z_mm", "a,b");
+        assert!(parse_profile_text(&s).unwrap_err().to_string().contains("header"));
+        let e = parse_profile_text(&csv(20, 0.1)).unwrap_err();
+        assert!(e.reason.contains("outside"), "{e}");
+        let e = parse_profile_text(&csv(20, 60.0)).unwrap_err();
+        assert!(e.reason.contains("outside"), "{e}");
+        let mut s = csv(20, 5.0);
+        s = s.replace("\n15,", "\n4,");
+        let e = parse_profile_text(&s).unwrap_err();
+        assert!(e.reason.contains("strictly increasing"), "{e}");
+        assert!(parse_profile_text("").is_err());
+        assert!(parse_profile_text("\u{0}\u{1}garbage").is_err());
+    }
+
+    #[test]
+    fn height_too_large_is_rejected() {
+        let mut z = vec![0.0; 20];
+        z[3] = 21.0;
+        let e = Profile::from_heights(5.0, z).unwrap_err();
+        assert_eq!(e.row, Some(4));
+        assert!(Profile::from_heights(0.4, vec![0.0; 20]).is_err());
+        assert!(Profile::from_heights(5.0, vec![0.0; 9]).is_err());
+    }
+}

@@ -1,0 +1,222 @@
+//! Loads a weld population for the statistics: the latest measurement of every weld of a
+//! section, of a list of sections or of the whole network, optionally only measurements taken
+//! within a date range, with every stored result of those measurements.
+
+use super::StoreError;
+use crate::stats::{PopulationInput, SpeedColumn};
+use futures_util::TryStreamExt;
+use sqlx::{QueryBuilder, Row, Sqlite, SqlitePool};
+use std::collections::HashMap;
+
+/// Which welds form the population.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Hash)]
+pub struct PopulationFilter {
+    /// Sections; empty = the whole network.
+    pub section_ids: Vec<String>,
+    /// Only measurements taken at or after this time (stored form, UTC RFC 3339).
+    pub measured_from: Option<String>,
+    /// Only measurements taken at or before this time (stored form, UTC RFC 3339).
+    pub measured_to: Option<String>,
+}
+
+/// A loaded population and what it was drawn from.
+#[derive(Debug, Clone, Default)]
+pub struct Population {
+    /// Column-wise input of `crate::stats::population_statistics`.
+    pub input: PopulationInput,
+    /// Latest measurements whose results are not written yet (queued or failed).
+    pub pending: usize,
+}
+
+/// Pushes `WHERE ...` of the filter on `measurements` (aliased `m`).
+fn push_filter(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
+    qb.push(" WHERE 1 = 1");
+    if !f.section_ids.is_empty() {
+        qb.push(" AND m.section_id IN (");
+        let mut sep = qb.separated(", ");
+        for s in &f.section_ids {
+            sep.push_bind(s.clone());
+        }
+        qb.push(")");
+    }
+    if let Some(from) = &f.measured_from {
+        qb.push(" AND m.measured_at >= ").push_bind(from.clone());
+    }
+    if let Some(to) = &f.measured_to {
+        qb.push(" AND m.measured_at <= ").push_bind(to.clone());
+    }
+}
+
+/// The latest measurement per weld (weld = section + weld id) within the filter, as
+/// `latest(mid, measurement_id, inc, computed)`: the one with the largest `measured_at`, ties
+/// broken by the largest `measurement_id` (the order of the weld list). `NOT EXISTS` on the
+/// (section_id, weld_id, measured_at) index is faster here than a window function.
+fn push_latest_cte(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
+    qb.push(
+        "WITH latest AS (
+            SELECT m.rowid AS mid, m.measurement_id, m.max_abs_inclination_mrad AS inc,
+                   m.computed_at IS NOT NULL AS computed
+            FROM measurements m",
+    );
+    push_filter(qb, f);
+    qb.push(
+        " AND NOT EXISTS (SELECT 1 FROM measurements m2
+                WHERE m2.section_id = m.section_id AND m2.weld_id = m.weld_id",
+    );
+    if let Some(from) = &f.measured_from {
+        qb.push(" AND m2.measured_at >= ").push_bind(from.clone());
+    }
+    if let Some(to) = &f.measured_to {
+        qb.push(" AND m2.measured_at <= ").push_bind(to.clone());
+    }
+    qb.push(
+        " AND (m2.measured_at > m.measured_at
+                     OR (m2.measured_at = m.measured_at AND m2.measurement_id > m.measurement_id)))) ",
+    );
+}
+
+/// Loads the population: one inclination per weld and, per speed and direction, its
+/// max absolute force (results of the latest measurement only).
+pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population, StoreError> {
+    // One statement, so the welds and their results come from one consistent snapshot.
+    // Unordered (sorting a million result rows costs more than mapping them): each weld gets
+    // the next index at its first row.
+    let mut qb = QueryBuilder::<Sqlite>::new("");
+    push_latest_cte(&mut qb, f);
+    qb.push(
+        "SELECT l.mid, l.inc, l.computed, r.speed_kmh, r.direction = 'forward' AS fwd, r.max_abs_force_kn
+         FROM latest l LEFT JOIN results r ON r.measurement_id = l.measurement_id",
+    );
+    let all = qb.build().fetch_all(pool).await?;
+    let mut rows = futures_util::stream::iter(all.into_iter().map(Ok::<_, sqlx::Error>));
+    let mut inc: Vec<f64> = Vec::new();
+    let mut index: HashMap<i64, usize> = HashMap::new();
+    let mut pending = 0usize;
+    let mut records: Vec<(usize, f64, bool, f64)> = Vec::new();
+    while let Some(row) = rows.try_next().await? {
+        let mid: i64 = row.try_get(0)?;
+        let i = match index.get(&mid) {
+            Some(&i) => i,
+            None => {
+                inc.push(row.try_get::<f64, _>(1)?);
+                if !row.try_get::<bool, _>(2)? {
+                    pending += 1;
+                }
+                index.insert(mid, inc.len() - 1);
+                inc.len() - 1
+            }
+        };
+        if let (Some(speed), Some(fwd), Some(force)) = (
+            row.try_get::<Option<f64>, _>(3)?,
+            row.try_get::<Option<bool>, _>(4)?,
+            row.try_get::<Option<f64>, _>(5)?,
+        ) {
+            records.push((i, speed, fwd, force));
+        }
+    }
+    let n = inc.len();
+    let mut cols: HashMap<u64, SpeedColumn> = HashMap::new();
+    for (i, speed, fwd, force) in records {
+        let c = cols.entry(speed.to_bits()).or_insert_with(|| SpeedColumn {
+            speed_kmh: speed,
+            forward_kn: vec![None; n],
+            reverse_kn: vec![None; n],
+        });
+        if fwd {
+            c.forward_kn[i] = Some(force);
+        } else {
+            c.reverse_kn[i] = Some(force);
+        }
+    }
+    let mut speeds: Vec<SpeedColumn> = cols.into_values().collect();
+    speeds.sort_by(|a, b| a.speed_kmh.total_cmp(&b.speed_kmh));
+    Ok(Population {
+        input: PopulationInput {
+            inclinations_mrad: inc,
+            speeds,
+        },
+        pending,
+    })
+}
+
+/// A cheap fingerprint of everything the population's statistics depend on, read from the
+/// index of `measurements` and the small `jobs` table only. It changes when a measurement of
+/// the filtered sections is stored (count, largest rowid) and whenever results are written:
+/// results are only written when tasks finish, in the same transaction as their job's
+/// `done`/`failed` counts and `updated_at`, and a parameter change creates a new job.
+pub async fn fingerprint(pool: &SqlitePool, f: &PopulationFilter) -> Result<String, StoreError> {
+    let mut qb = QueryBuilder::<Sqlite>::new(
+        "SELECT COUNT(*), COALESCE(MAX(m.rowid), 0) FROM measurements m",
+    );
+    push_filter(&mut qb, f);
+    let row = qb.build().fetch_one(pool).await?;
+    let count: i64 = row.try_get(0)?;
+    let max_rowid: i64 = row.try_get(1)?;
+    let mut qb = QueryBuilder::<Sqlite>::new(
+        "SELECT COUNT(*), TOTAL(done), TOTAL(failed), COALESCE(MAX(updated_at), '') FROM jobs",
+    );
+    if !f.section_ids.is_empty() {
+        qb.push(" WHERE section_id IN (");
+        let mut sep = qb.separated(", ");
+        for s in &f.section_ids {
+            sep.push_bind(s.clone());
+        }
+        qb.push(")");
+    }
+    let row = qb.build().fetch_one(pool).await?;
+    let jobs: i64 = row.try_get(0)?;
+    let done: f64 = row.try_get(1)?;
+    let failed: f64 = row.try_get(2)?;
+    let updated: String = row.try_get(3)?;
+    Ok(format!(
+        "{count}:{max_rowid}:{jobs}:{done}:{failed}:{updated}"
+    ))
+}
+
+/// Sections among `ids` that do not exist.
+pub async fn missing_sections(
+    pool: &SqlitePool,
+    ids: &[String],
+) -> Result<Vec<String>, StoreError> {
+    if ids.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut qb =
+        QueryBuilder::<Sqlite>::new("SELECT section_id FROM sections WHERE section_id IN (");
+    let mut sep = qb.separated(", ");
+    for s in ids {
+        sep.push_bind(s.clone());
+    }
+    qb.push(")");
+    let found: Vec<(String,)> = qb.build_query_as().fetch_all(pool).await?;
+    Ok(ids
+        .iter()
+        .filter(|id| !found.iter().any(|(f,)| f == *id))
+        .cloned()
+        .collect())
+}
+
+/// The network's pooled γ for the forecast, in SQL so that no population is loaded: welds
+/// (latest measurement each) with results, and the slope through the origin of the forward
+/// max abs force on V·θ over all their (weld, speed) points — the estimator of
+/// `PooledGamma::all_points` (forward) of the statistics, kN per (m/s · mrad).
+pub async fn network_gamma(pool: &SqlitePool) -> Result<(usize, Option<f64>), StoreError> {
+    let mut qb = QueryBuilder::<Sqlite>::new("");
+    push_latest_cte(&mut qb, &PopulationFilter::default());
+    qb.push(
+        "SELECT COUNT(DISTINCT l.mid),
+                TOTAL(CASE WHEN r.direction = 'forward'
+                      THEN r.max_abs_force_kn * (r.speed_kmh / 3.6) * l.inc END),
+                TOTAL(CASE WHEN r.direction = 'forward'
+                      THEN (r.speed_kmh / 3.6) * l.inc * (r.speed_kmh / 3.6) * l.inc END)
+         FROM latest l JOIN results r ON r.measurement_id = l.measurement_id",
+    );
+    let row = qb.build().fetch_one(pool).await?;
+    let welds: i64 = row.try_get(0)?;
+    let sxy: f64 = row.try_get(1)?;
+    let sxx: f64 = row.try_get(2)?;
+    let gamma = (sxx > 0.0)
+        .then(|| sxy / sxx)
+        .filter(|g| g.is_finite() && *g > 0.0);
+    Ok((usize::try_from(welds).unwrap_or(0), gamma))
+}

@@ -1,0 +1,155 @@
+//! Track sections and their model parameters.
+
+use super::StoreError;
+use crate::model::{ModelParams, TrackParams, VehicleParams};
+use serde::{Deserialize, Serialize};
+use sqlx::{Executor, Sqlite, SqlitePool};
+
+/// A stored track section (edge units; parameters SI with the unit in each field name).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Section {
+    /// The client's key.
+    pub section_id: String,
+    /// Human-readable name.
+    pub name: String,
+    /// Line speed (km/h); always computed besides the configured speeds.
+    pub line_speed_kmh: f64,
+    /// Rail preset name ("54E1", "60E1").
+    pub rail: String,
+    /// Effective vehicle parameters (SI).
+    pub vehicle: VehicleParams,
+    /// Effective track parameters (SI).
+    pub track: TrackParams,
+    /// When the section was created (UTC RFC 3339).
+    pub created_at: String,
+    /// When it was last changed (UTC RFC 3339).
+    pub updated_at: String,
+}
+
+impl Section {
+    /// The model parameters of this section.
+    pub fn params(&self) -> ModelParams {
+        ModelParams {
+            vehicle: self.vehicle,
+            track: self.track,
+        }
+    }
+}
+
+#[derive(sqlx::FromRow)]
+struct SectionRow {
+    section_id: String,
+    name: String,
+    line_speed_kmh: f64,
+    rail: String,
+    vehicle: String,
+    track: String,
+    created_at: String,
+    updated_at: String,
+}
+
+impl TryFrom<SectionRow> for Section {
+    type Error = StoreError;
+    fn try_from(r: SectionRow) -> Result<Self, StoreError> {
+        let vehicle = serde_json::from_str(&r.vehicle)
+            .map_err(|e| StoreError::Corrupt(format!("section {} vehicle: {e}", r.section_id)))?;
+        let track = serde_json::from_str(&r.track)
+            .map_err(|e| StoreError::Corrupt(format!("section {} track: {e}", r.section_id)))?;
+        Ok(Section {
+            section_id: r.section_id,
+            name: r.name,
+            line_speed_kmh: r.line_speed_kmh,
+            rail: r.rail,
+            vehicle,
+            track,
+            created_at: r.created_at,
+            updated_at: r.updated_at,
+        })
+    }
+}
+
+const COLUMNS: &str =
+    "section_id, name, line_speed_kmh, rail, vehicle, track, created_at, updated_at";
+
+fn json(v: &impl Serialize) -> Result<String, StoreError> {
+    serde_json::to_string(v).map_err(|e| StoreError::Corrupt(e.to_string()))
+}
+
+/// Inserts a new section; `false` when the id is taken.
+pub async fn insert<'e, E: Executor<'e, Database = Sqlite>>(
+    db: E,
+    s: &Section,
+) -> Result<bool, StoreError> {
+    let r = sqlx::query(
+        "INSERT INTO sections (section_id, name, line_speed_kmh, rail, vehicle, track, created_at, updated_at)
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (section_id) DO NOTHING",
+    )
+    .bind(&s.section_id)
+    .bind(&s.name)
+    .bind(s.line_speed_kmh)
+    .bind(&s.rail)
+    .bind(json(&s.vehicle)?)
+    .bind(json(&s.track)?)
+    .bind(&s.created_at)
+    .bind(&s.updated_at)
+    .execute(db)
+    .await?;
+    Ok(r.rows_affected() == 1)
+}
+
+/// Rewrites a section's mutable fields.
+pub async fn update<'e, E: Executor<'e, Database = Sqlite>>(
+    db: E,
+    s: &Section,
+) -> Result<(), StoreError> {
+    sqlx::query(
+        "UPDATE sections SET name = ?, line_speed_kmh = ?, rail = ?, vehicle = ?, track = ?, updated_at = ?
+         WHERE section_id = ?",
+    )
+    .bind(&s.name)
+    .bind(s.line_speed_kmh)
+    .bind(&s.rail)
+    .bind(json(&s.vehicle)?)
+    .bind(json(&s.track)?)
+    .bind(&s.updated_at)
+    .bind(&s.section_id)
+    .execute(db)
+    .await?;
+    Ok(())
+}
+
+/// One section by id.
+pub async fn get<'e, E: Executor<'e, Database = Sqlite>>(
+    db: E,
+    section_id: &str,
+) -> Result<Option<Section>, StoreError> {
+    let row: Option<SectionRow> =
+        sqlx::query_as(&format!("SELECT {COLUMNS} FROM sections WHERE section_id = ?"))
+            .bind(section_id)
+            .fetch_optional(db)
+            .await?;
+    row.map(Section::try_from).transpose()
+}
+
+/// Sections in id order, `limit` from `offset`.
+pub async fn list(pool: &SqlitePool, limit: i64, offset: i64) -> Result<Vec<Section>, StoreError> {
+    let rows: Vec<SectionRow> = sqlx::query_as(&format!(
+        "SELECT {COLUMNS} FROM sections ORDER BY section_id LIMIT ? OFFSET ?"
+    ))
+    .bind(limit)
+    .bind(offset)
+    .fetch_all(pool)
+    .await?;
+    rows.into_iter().map(Section::try_from).collect()
+}
+
+/// Counts of a section's stored measurements and distinct welds.
+pub async fn counts(pool: &SqlitePool, section_id: &str) -> Result<(i64, i64), StoreError> {
+    let (m, w): (i64, i64) = sqlx::query_as(
+        "SELECT COUNT(*), COUNT(DISTINCT weld_id) FROM measurements WHERE section_id = ?",
+    )
+    .bind(section_id)
+    .fetch_one(pool)
+    .await?;
+    Ok((m, w))
+}

@@ -1,0 +1,360 @@
+//! Shared by the service tests: the OpenAPI document with a small JSON Schema validator
+//! (the subset openapi.yaml uses), and a minimal HTTP/1.1 client for real sockets.
+#![allow(dead_code)]
+
+use serde_json::Value;
+use std::net::SocketAddr;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+/// The parsed openapi.yaml.
+pub struct Spec {
+    /// The document as JSON.
+    pub doc: Value,
+}
+
+impl Spec {
+    /// Loads openapi.yaml from the crate root.
+    pub fn load() -> Spec {
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/openapi.yaml"))
+            .expect("openapi.yaml");
+        let doc: Value = serde_norway::from_str(&text).expect("openapi.yaml parses");
+        Spec { doc }
+    }
+
+    /// Path templates of the spec.
+    pub fn paths(&self) -> Vec<String> {
+        self.doc["paths"]
+            .as_object()
+            .map(|m| m.keys().cloned().collect())
+            .unwrap_or_default()
+    }
+
+    /// Methods (lowercase) documented for a path template.
+    pub fn methods(&self, template: &str) -> Vec<String> {
+        self.doc["paths"][template]
+            .as_object()
+            .map(|m| {
+                m.keys()
+                    .filter(|k| ["get", "post", "put", "patch", "delete"].contains(&k.as_str()))
+                    .cloned()
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+
+    /// The template matching a concrete path (literal segments win over parameters).
+    pub fn template_for(&self, path: &str) -> Option<String> {
+        let segs: Vec<&str> = path.trim_start_matches('/').split('/').collect();
+        let mut best: Option<(usize, String)> = None;
+        for t in self.paths() {
+            let tsegs: Vec<&str> = t.trim_start_matches('/').split('/').collect();
+            if tsegs.len() != segs.len() {
+                continue;
+            }
+            let mut literal = 0;
+            let ok = tsegs.iter().zip(&segs).all(|(a, b)| {
+                if a.starts_with('{') && a.ends_with('}') {
+                    !b.is_empty()
+                } else if a == b {
+                    literal += 1;
+                    true
+                } else {
+                    false
+                }
+            });
+            if ok && best.as_ref().is_none_or(|(l, _)| literal > *l) {
+                best = Some((literal, t));
+            }
+        }
+        best.map(|(_, t)| t)
+    }
+
+    fn resolve<'a>(&'a self, schema: &'a Value) -> &'a Value {
+        let mut s = schema;
+        while let Some(r) = s.get("$ref").and_then(Value::as_str) {
+            let mut cur = &self.doc;
+            for part in r.trim_start_matches("#/").split('/') {
+                cur = &cur[part];
+            }
+            s = cur;
+        }
+        s
+    }
+
+    /// Validates an answer against the spec: the status must be documented for the
+    /// operation, the content type listed, and a JSON body valid against its schema.
+    pub fn check_response(
+        &self,
+        method: &str,
+        path: &str,
+        status: u16,
+        content_type: Option<&str>,
+        body: &[u8],
+    ) -> Result<(), String> {
+        let path = path.split('?').next().unwrap_or(path);
+        let t = self
+            .template_for(path)
+            .ok_or_else(|| format!("{path} is not in openapi.yaml"))?;
+        let op = &self.doc["paths"][&t][method.to_ascii_lowercase()];
+        if op.is_null() {
+            return Err(format!("{method} {t} is not in openapi.yaml"));
+        }
+        let resp = op["responses"]
+            .get(status.to_string())
+            .or_else(|| op["responses"].get("default"))
+            .ok_or_else(|| format!("{method} {t}: status {status} is not documented"))?;
+        let resp = self.resolve(resp);
+        let Some(content) = resp.get("content").and_then(Value::as_object) else {
+            return if body.is_empty() {
+                Ok(())
+            } else {
+                Err(format!("{method} {t} {status}: body present but no content documented"))
+            };
+        };
+        let ct = content_type
+            .unwrap_or("")
+            .split(';')
+            .next()
+            .unwrap_or("")
+            .trim()
+            .to_string();
+        let media = content
+            .get(&ct)
+            .ok_or_else(|| format!("{method} {t} {status}: content type '{ct}' not documented"))?;
+        if ct.ends_with("json") {
+            let v: Value = serde_json::from_slice(body)
+                .map_err(|e| format!("{method} {t} {status}: body is not JSON: {e}"))?;
+            self.validate(&media["schema"], &v, "$")
+                .map_err(|e| format!("{method} {t} {status}: {e}"))?;
+        }
+        Ok(())
+    }
+
+    /// Validates a request body against a component schema by name (to check examples).
+    pub fn check_schema(&self, name: &str, v: &Value) -> Result<(), String> {
+        let s = &self.doc["components"]["schemas"][name];
+        if s.is_null() {
+            return Err(format!("no schema {name}"));
+        }
+        self.validate(s, v, "$")
+    }
+
+    /// Validates `v` against `schema` (type, enum, properties, required,
+    /// additionalProperties, items, min/maxItems, minimum/maximum, exclusiveMinimum,
+    /// min/maxLength, $ref, anyOf/oneOf/allOf). `pattern` and `format` are not checked.
+    pub fn validate(&self, schema: &Value, v: &Value, at: &str) -> Result<(), String> {
+        let s = self.resolve(schema);
+        if s.as_bool() == Some(true) || s.as_object().is_some_and(|o| o.is_empty()) {
+            return Ok(());
+        }
+        if let Some(types) = s.get("type") {
+            let list: Vec<&str> = match types {
+                Value::String(t) => vec![t.as_str()],
+                Value::Array(a) => a.iter().filter_map(Value::as_str).collect(),
+                _ => vec![],
+            };
+            let ok = list.iter().any(|t| match *t {
+                "null" => v.is_null(),
+                "boolean" => v.is_boolean(),
+                "string" => v.is_string(),
+                "number" => v.is_number(),
+                "integer" => v.is_i64() || v.is_u64(),
+                "array" => v.is_array(),
+                "object" => v.is_object(),
+                _ => false,
+            });
+            if !ok {
+                return Err(format!("{at}: {v} is not of type {types}"));
+            }
+        }
+        if let Some(e) = s.get("enum").and_then(Value::as_array) {
+            if !e.contains(v) {
+                return Err(format!("{at}: {v} is not one of {e:?}"));
+            }
+        }
+        if let Some(n) = v.as_f64() {
+            if let Some(m) = s.get("minimum").and_then(Value::as_f64) {
+                if n < m {
+                    return Err(format!("{at}: {n} < minimum {m}"));
+                }
+            }
+            if let Some(m) = s.get("maximum").and_then(Value::as_f64) {
+                if n > m {
+                    return Err(format!("{at}: {n} > maximum {m}"));
+                }
+            }
+            if let Some(m) = s.get("exclusiveMinimum").and_then(Value::as_f64) {
+                if n <= m {
+                    return Err(format!("{at}: {n} <= exclusiveMinimum {m}"));
+                }
+            }
+        }
+        if let Some(st) = v.as_str() {
+            let len = st.chars().count() as u64;
+            if s.get("minLength").and_then(Value::as_u64).is_some_and(|m| len < m) {
+                return Err(format!("{at}: string shorter than minLength"));
+            }
+            if s.get("maxLength").and_then(Value::as_u64).is_some_and(|m| len > m) {
+                return Err(format!("{at}: string longer than maxLength"));
+            }
+        }
+        if let Some(a) = v.as_array() {
+            let n = a.len() as u64;
+            if s.get("minItems").and_then(Value::as_u64).is_some_and(|m| n < m) {
+                return Err(format!("{at}: fewer than minItems"));
+            }
+            if s.get("maxItems").and_then(Value::as_u64).is_some_and(|m| n > m) {
+                return Err(format!("{at}: more than maxItems"));
+            }
+            if let Some(items) = s.get("items") {
+                for (i, x) in a.iter().enumerate() {
+                    self.validate(items, x, &format!("{at}[{i}]"))?;
+                }
+            }
+        }
+        if let Some(o) = v.as_object() {
+            let props = s.get("properties").and_then(Value::as_object);
+            if let Some(req) = s.get("required").and_then(Value::as_array) {
+                for r in req.iter().filter_map(Value::as_str) {
+                    if !o.contains_key(r) {
+                        return Err(format!("{at}: required property '{r}' is missing"));
+                    }
+                }
+            }
+            for (k, x) in o {
+                match props.and_then(|p| p.get(k)) {
+                    Some(ps) => self.validate(ps, x, &format!("{at}.{k}"))?,
+                    None => match s.get("additionalProperties") {
+                        Some(Value::Bool(false)) => {
+                            return Err(format!("{at}: property '{k}' is not in the schema"))
+                        }
+                        Some(ap @ Value::Object(_)) => {
+                            self.validate(ap, x, &format!("{at}.{k}"))?
+                        }
+                        _ => {}
+                    },
+                }
+            }
+        }
+        if let Some(all) = s.get("allOf").and_then(Value::as_array) {
+            for sub in all {
+                self.validate(sub, v, at)?;
+            }
+        }
+        for key in ["anyOf", "oneOf"] {
+            if let Some(any) = s.get(key).and_then(Value::as_array) {
+                let n = any.iter().filter(|sub| self.validate(sub, v, at).is_ok()).count();
+                if n == 0 || (key == "oneOf" && n > 1) {
+                    return Err(format!("{at}: {key} matched {n} schemas"));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// An HTTP answer read off a socket.
+pub struct RawResponse {
+    /// Status code.
+    pub status: u16,
+    /// Headers, names lowercase.
+    pub headers: Vec<(String, String)>,
+    /// Body (de-chunked).
+    pub body: Vec<u8>,
+}
+
+impl RawResponse {
+    /// A header value by lowercase name.
+    pub fn header(&self, name: &str) -> Option<&str> {
+        self.headers
+            .iter()
+            .find(|(k, _)| k == name)
+            .map(|(_, v)| v.as_str())
+    }
+    /// The body as JSON.
+    pub fn json(&self) -> Value {
+        serde_json::from_slice(&self.body).unwrap_or(Value::Null)
+    }
+}
+
+/// One HTTP/1.1 request over a fresh TCP connection (`Connection: close`).
+pub async fn http(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &[u8],
+) -> std::io::Result<RawResponse> {
+    let mut s = tokio::net::TcpStream::connect(addr).await?;
+    let mut req = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Length: {}\r\n",
+        body.len()
+    );
+    for (k, v) in headers {
+        req.push_str(&format!("{k}: {v}\r\n"));
+    }
+    req.push_str("\r\n");
+    s.write_all(req.as_bytes()).await?;
+    s.write_all(body).await?;
+    let mut buf = Vec::new();
+    s.read_to_end(&mut buf).await?;
+    parse_response(&buf)
+        .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::InvalidData, "bad HTTP response"))
+}
+
+fn parse_response(buf: &[u8]) -> Option<RawResponse> {
+    let end = buf.windows(4).position(|w| w == b"\r\n\r\n")?;
+    let head = std::str::from_utf8(&buf[..end]).ok()?;
+    let mut lines = head.split("\r\n");
+    let status: u16 = lines.next()?.split(' ').nth(1)?.parse().ok()?;
+    let headers: Vec<(String, String)> = lines
+        .filter_map(|l| l.split_once(':'))
+        .map(|(k, v)| (k.trim().to_ascii_lowercase(), v.trim().to_string()))
+        .collect();
+    let raw = &buf[end + 4..];
+    let chunked = headers
+        .iter()
+        .any(|(k, v)| k == "transfer-encoding" && v.contains("chunked"));
+    let body = if chunked {
+        let mut out = Vec::new();
+        let mut rest = raw;
+        loop {
+            let nl = rest.windows(2).position(|w| w == b"\r\n")?;
+            let size = usize::from_str_radix(std::str::from_utf8(&rest[..nl]).ok()?.trim(), 16).ok()?;
+            rest = &rest[nl + 2..];
+            if size == 0 {
+                break;
+            }
+            out.extend_from_slice(rest.get(..size)?);
+            rest = rest.get(size + 2..)?;
+        }
+        out
+    } else {
+        raw.to_vec()
+    };
+    Some(RawResponse {
+        status,
+        headers,
+        body,
+    })
+}
+
+/// A synthetic JSON batch of `n` measurements (201 samples at 5 mm) from `seed`, ids `prefix-i`.
+pub fn json_batch(prefix: &str, n: usize, seed: u64) -> Value {
+    let mut g = weldforce::synth::WeldGenerator::new(seed);
+    let items: Vec<Value> = (0..n)
+        .map(|i| {
+            let p = g.next_profile();
+            serde_json::json!({
+                "measurement_id": format!("{prefix}-{i}"),
+                "weld_id": format!("{prefix}-w{}", i),
+                "measured_at": "2026-03-01T10:00:00Z",
+                "position_km": 10.0 + i as f64 * 0.05,
+                "rail_side": if i % 2 == 0 { "left" } else { "right" },
+                "sample_interval_mm": p.dx_mm,
+                "heights_mm": p.z_mm,
+            })
+        })
+        .collect();
+    serde_json::json!({ "measurements": items })
+}

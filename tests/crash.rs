@@ -1,0 +1,265 @@
+//! Crash test with the real binary: `weldforce serve` is killed with SIGKILL in the middle of
+//! computing a large upload, restarted on the same database, and afterwards every measurement
+//! that was answered 202 has its complete results exactly once.
+
+mod common;
+
+use common::{http, json_batch, Spec};
+use serde_json::Value;
+use std::net::SocketAddr;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_weldforce");
+/// 5 configured speeds + the line speed (100 km/h), both directions.
+const RESULTS_PER_MEASUREMENT: i64 = 12;
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn serve(db: &Path, port: u16, log: &Path) -> Child {
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(log)
+        .unwrap();
+    Command::new(BIN)
+        .args(["serve", "--listen", &format!("127.0.0.1:{port}"), "--workers", "2"])
+        .args(["--lease-secs", "3"])
+        .arg("--database")
+        .arg(db)
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::null())
+        .stderr(log)
+        .spawn()
+        .unwrap()
+}
+
+async fn wait_ready(addr: SocketAddr) {
+    let start = Instant::now();
+    loop {
+        if let Ok(r) = http(addr, "GET", "/readyz", &[], b"").await {
+            if r.status == 200 {
+                return;
+            }
+        }
+        assert!(start.elapsed() < Duration::from_secs(30), "server did not become ready");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+async fn jobs_done(addr: SocketAddr, auth: &str, jobs: &[String]) -> (i64, i64, Vec<Value>) {
+    let (mut done, mut total, mut all) = (0, 0, Vec::new());
+    for j in jobs {
+        let r = http(addr, "GET", &format!("/api/v1/jobs/{j}"), &[("authorization", auth)], b"")
+            .await
+            .unwrap();
+        let v = r.json();
+        done += v["done"].as_i64().unwrap_or(0);
+        total += v["total"].as_i64().unwrap_or(0);
+        all.push(v);
+    }
+    (done, total, all)
+}
+
+async fn db(path: &Path) -> sqlx::SqlitePool {
+    sqlx::sqlite::SqlitePoolOptions::new()
+        .max_connections(1)
+        .connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(path))
+        .await
+        .unwrap()
+}
+
+#[test]
+fn token_create_prints_the_token_alone_and_rejects_bad_scopes() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("t.db");
+    let out = Command::new(BIN)
+        .args(["token", "create", "--scope", "read", "--database"])
+        .arg(&db)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 1, "{stdout}");
+    assert!(lines[0].starts_with("wf_") && lines[0].len() > 60);
+    let out = Command::new(BIN)
+        .args(["token", "create", "--scope", "root", "--database"])
+        .arg(&db)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    let out = Command::new(BIN)
+        .args(["serve", "--listen", "not-an-address"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let out = Command::new(BIN)
+        .args(["serve", "--speeds-kmh", "40,9000"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let db_path = dir.path().join("crash.db");
+    let log = dir.path().join("serve.log");
+    let out = Command::new(BIN)
+        .args(["token", "create", "--scope", "admin", "--database"])
+        .arg(&db_path)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let token = String::from_utf8(out.stdout).unwrap().trim().to_string();
+    let auth = format!("Bearer {token}");
+    let json_h = [("authorization", auth.as_str()), ("content-type", "application/json")];
+
+    let port = free_port();
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let mut child = serve(&db_path, port, &log);
+    wait_ready(addr).await;
+    let body = br#"{"section_id": "K", "name": "crash", "line_speed_kmh": 100}"#;
+    let r = http(addr, "POST", "/api/v1/sections", &json_h, body).await.unwrap();
+    assert_eq!(r.status, 201);
+
+    // Upload 8 batches of 1000; every accepted id must end with complete results.
+    let (batches, per_batch) = (8, 1000);
+    let mut accepted: Vec<String> = Vec::new();
+    let mut jobs: Vec<String> = Vec::new();
+    for b in 0..batches {
+        let batch = serde_json::to_vec(&json_batch(&format!("k{b}"), per_batch, 100 + b as u64)).unwrap();
+        let r = http(addr, "POST", "/api/v1/sections/K/measurements", &json_h, &batch)
+            .await
+            .unwrap();
+        assert_eq!(r.status, 202, "{}", String::from_utf8_lossy(&r.body));
+        let v = r.json();
+        jobs.push(v["job_id"].as_str().unwrap().to_string());
+        accepted.extend(
+            v["accepted_ids"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|s| s.as_str().unwrap().to_string()),
+        );
+    }
+    let n = accepted.len() as i64;
+    assert_eq!(n, (batches * per_batch) as i64);
+
+    // Kill it with SIGKILL while it is computing.
+    let start = Instant::now();
+    let done_at_kill = loop {
+        let (done, _, _) = jobs_done(addr, &auth, &jobs).await;
+        if done >= 300 {
+            child.kill().unwrap(); // SIGKILL on Unix
+            child.wait().unwrap();
+            break done;
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "no progress before the kill");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    };
+    assert!(done_at_kill < n, "computation finished before the kill ({done_at_kill}/{n}); make the batch larger");
+
+    // At the moment of the kill every measurement has all of its results or none.
+    let pool = db(&db_path).await;
+    let partial: (i64,) = sqlx::query_as(
+        "SELECT COUNT(*) FROM (SELECT measurement_id, COUNT(*) AS c FROM results GROUP BY measurement_id) WHERE c <> ?",
+    )
+    .bind(RESULTS_PER_MEASUREMENT)
+    .fetch_one(&pool)
+    .await
+    .unwrap();
+    assert_eq!(partial.0, 0, "partially written results after SIGKILL");
+    let (stored,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM measurements").fetch_one(&pool).await.unwrap();
+    assert_eq!(stored, n, "every 202-answered measurement survives the kill");
+    let (in_flight,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM tasks WHERE status <> 'done'")
+        .fetch_one(&pool)
+        .await
+        .unwrap();
+    assert!(in_flight > 0);
+    pool.close().await;
+
+    // Restart on the same database: expired leases are taken again, the rest is computed.
+    let mut child = serve(&db_path, port, &log);
+    wait_ready(addr).await;
+    let start = Instant::now();
+    let all = loop {
+        let (done, total, all) = jobs_done(addr, &auth, &jobs).await;
+        assert_eq!(total, n);
+        assert!(done <= total);
+        if all.iter().all(|j| j["status"] == "succeeded" || j["status"] == "failed") {
+            break all;
+        }
+        assert!(start.elapsed() < Duration::from_secs(400), "not finished after restart: {done}/{total}");
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    };
+    for j in &all {
+        assert_eq!(j["status"], "succeeded", "{j}");
+        assert_eq!(j["done"], j["total"], "{j}");
+        assert_eq!(j["failed"], 0, "{j}");
+    }
+
+    // Exactly once: 12 results per accepted measurement, 12 distinct (speed, direction).
+    let pool = db(&db_path).await;
+    let rows: Vec<(String, i64, i64)> = sqlx::query_as(
+        "SELECT m.measurement_id, COUNT(r.speed_kmh), COUNT(DISTINCT r.speed_kmh || r.direction) \
+         FROM measurements m LEFT JOIN results r ON r.measurement_id = m.measurement_id \
+         GROUP BY m.measurement_id",
+    )
+    .fetch_all(&pool)
+    .await
+    .unwrap();
+    assert_eq!(rows.len() as i64, n);
+    let ids: std::collections::HashSet<&str> = rows.iter().map(|r| r.0.as_str()).collect();
+    for id in &accepted {
+        assert!(ids.contains(id.as_str()), "{id} missing");
+    }
+    for (id, count, distinct) in &rows {
+        assert_eq!((*count, *distinct), (RESULTS_PER_MEASUREMENT, RESULTS_PER_MEASUREMENT), "{id}");
+    }
+    let (tasks_done, tasks): (i64, i64) =
+        sqlx::query_as("SELECT SUM(status = 'done'), COUNT(*) FROM tasks").fetch_one(&pool).await.unwrap();
+    assert_eq!((tasks_done, tasks), (n, n));
+    let (recomputed,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM tasks WHERE attempts > 1")
+        .fetch_one(&pool)
+        .await
+        .unwrap();
+    pool.close().await;
+    eprintln!("killed at {done_at_kill}/{n} computed; {recomputed} tasks were taken again after the restart");
+
+    // The answers still follow the spec, and a retry of an upload stays a no-op.
+    let spec = Spec::load();
+    let path = format!("/api/v1/measurements/{}", accepted[n as usize - 1]);
+    let r = http(addr, "GET", &path, &json_h[..1], b"").await.unwrap();
+    spec.check_response("GET", &path, r.status, r.header("content-type"), &r.body).unwrap();
+    assert_eq!(r.json()["results"].as_array().unwrap().len(), RESULTS_PER_MEASUREMENT as usize);
+    let batch = serde_json::to_vec(&json_batch("k0", per_batch, 100)).unwrap();
+    let r = http(addr, "POST", "/api/v1/sections/K/measurements", &json_h, &batch).await.unwrap();
+    assert_eq!((r.status, r.json()["created"].as_i64()), (202, Some(0)));
+
+    // SIGTERM: graceful shutdown, exit code 0.
+    let status = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let start = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            assert!(s.success(), "exit status {s:?}");
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(40), "no graceful exit");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
