@@ -27,6 +27,9 @@ tags:
   - name: measurements
   - name: jobs
   - name: tokens
+  - name: statistics
+  - name: export
+  - name: dashboard
 paths:
   /healthz:
     get:
@@ -344,6 +347,263 @@ paths:
         '401': {$ref: '#/components/responses/Problem'}
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
+  /api/v1/sections/{section_id}/statistics:
+    parameters:
+      - {$ref: '#/components/parameters/section_id'}
+    get:
+      tags: [statistics]
+      summary: Statistics of a section's weld population (read).
+      description: |
+        Over the latest measurement of every weld (optionally of those measured within
+        measured_from..measured_to): Table 2 statistics, maximum-likelihood lognormal fits with
+        normal/lognormal probability tests (PPCC, Anderson–Darling, Kolmogorov–Smirnov) and plot
+        points, per speed and direction (forward, reverse, both) the force-on-inclination lines
+        with γ = a/V, pooled γ (Eq. 41), and mean force against speed (Fig. 18). A statistic the
+        population cannot support is `{"available": false, "reason": ...}`, never NaN. Answers are
+        cached until a measurement is added or results are written (header x-statistics-cache).
+      operationId: sectionStatistics
+      parameters:
+        - {$ref: '#/components/parameters/measured_from'}
+        - {$ref: '#/components/parameters/measured_to'}
+      responses:
+        '200':
+          description: The statistics.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Statistics'}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '403': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '422': {$ref: '#/components/responses/Problem'}
+  /api/v1/statistics:
+    get:
+      tags: [statistics]
+      summary: Statistics of several sections or of the whole network (read).
+      operationId: statistics
+      parameters:
+        - {name: section_id, in: query, required: false, description: 'Repeatable or comma-separated; omitted: the whole network.', schema: {type: array, items: {type: string}}, style: form, explode: true}
+        - {$ref: '#/components/parameters/measured_from'}
+        - {$ref: '#/components/parameters/measured_to'}
+      responses:
+        '200':
+          description: The statistics.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Statistics'}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '403': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '422': {$ref: '#/components/responses/Problem'}
+  /api/v1/forecast:
+    get:
+      tags: [statistics]
+      summary: Force forecast for a weld population (Section 8 of the paper) (read).
+      description: |
+        From the mean and sd (or CoV) of the max abs inclination alone: θ is lognormal, and through
+        F = γ·V·θ (V in m/s, θ in mrad, F in kN) so is the max abs dynamic force at each speed, with
+        the same σ and μ + ln(γ·V). P(F > threshold_kn) (default 112.5 kN, the static wheel load:
+        contact loss) and, with `welds`, the expected count above it.
+      operationId: forecast
+      parameters:
+        - {name: mean_inclination_mrad, in: query, required: true, description: Mean max abs inclination of the weld population., schema: {type: number, exclusiveMinimum: 0}}
+        - {name: sd_inclination_mrad, in: query, required: false, schema: {type: number}}
+        - {name: cov_inclination, in: query, required: false, description: 'Instead of sd_inclination_mrad; neither given: Table 2''s CoV 0.72.', schema: {type: number}}
+        - {name: speeds_kmh, in: query, required: false, description: Comma-separated., schema: {type: string}}
+        - {name: threshold_kn, in: query, required: false, schema: {type: number}}
+        - {name: welds, in: query, required: false, schema: {type: integer}}
+        - {name: gamma, in: query, required: false, description: 'γ in kN per (m/s · mrad); default the network''s pooled fit when ≥ 30 welds have results, else 0.19 (gamma_source says which).', schema: {type: number}}
+      responses:
+        '200':
+          description: The forecast.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Forecast'}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '403': {$ref: '#/components/responses/Problem'}
+        '422': {$ref: '#/components/responses/Problem'}
+  /api/v1/export/welds.csv:
+    get:
+      tags: [export]
+      summary: Export, one row per weld and speed, as CSV (read).
+      operationId: exportWeldsCsv
+      parameters:
+        - {name: section_id, in: query, required: false, description: 'Repeatable or comma-separated; default every section.', schema: {type: array, items: {type: string}}, style: form, explode: true}
+        - {name: measurements, in: query, required: false, schema: {type: string, enum: [latest, all], default: latest}}
+        - {name: speed_kmh, in: query, required: false, description: Only this speed., schema: {type: number}}
+      responses:
+        '200':
+          description: The rows (streamed).
+          content:
+            text/csv:
+              schema: {type: string}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '403': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '422': {$ref: '#/components/responses/Problem'}
+  /api/v1/export/welds.json:
+    get:
+      tags: [export]
+      summary: Export, one row per weld and speed, as JSON (read).
+      operationId: exportWeldsJson
+      parameters:
+        - {name: section_id, in: query, required: false, description: 'Repeatable or comma-separated; default every section.', schema: {type: array, items: {type: string}}, style: form, explode: true}
+        - {name: measurements, in: query, required: false, schema: {type: string, enum: [latest, all], default: latest}}
+        - {name: speed_kmh, in: query, required: false, description: Only this speed., schema: {type: number}}
+      responses:
+        '200':
+          description: The rows (streamed), an array of `ExportRow`.
+          content:
+            application/json:
+              schema:
+                type: array
+                items: {$ref: '#/components/schemas/ExportRow'}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '403': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '422': {$ref: '#/components/responses/Problem'}
+  /:
+    get:
+      tags: [dashboard]
+      summary: Redirect to the dashboard.
+      operationId: root
+      security: []
+      responses:
+        '303': {description: See /dashboard.}
+  /dashboard:
+    get:
+      tags: [dashboard]
+      summary: Network overview page (read; cookie or public read).
+      operationId: dashboardOverview
+      security: [{cookie: []}, {bearer: []}, {}]
+      responses:
+        '200': {$ref: '#/components/responses/Html'}
+        '303': {description: Not signed in; redirect to the sign-in form.}
+        '400': {$ref: '#/components/responses/Html'}
+        '401': {$ref: '#/components/responses/Html'}
+        '403': {$ref: '#/components/responses/Html'}
+        '404': {$ref: '#/components/responses/Html'}
+        '503': {$ref: '#/components/responses/Html'}
+  /dashboard/sections/{section_id}:
+    parameters:
+      - {$ref: '#/components/parameters/section_id'}
+    get:
+      tags: [dashboard]
+      summary: Section page with its maintenance list and charts (read).
+      operationId: dashboardSection
+      security: [{cookie: []}, {bearer: []}, {}]
+      parameters:
+        - {name: direction, in: query, required: false, description: Running direction of the charts and statistics., schema: {type: string, enum: [forward, reverse, both], default: forward}}
+        - {name: page, in: query, required: false, description: Page of the maintenance list (50 rows), from 0., schema: {type: integer, minimum: 0}}
+      responses:
+        '200': {$ref: '#/components/responses/Html'}
+        '303': {description: Not signed in; redirect to the sign-in form.}
+        '400': {$ref: '#/components/responses/Html'}
+        '401': {$ref: '#/components/responses/Html'}
+        '403': {$ref: '#/components/responses/Html'}
+        '404': {$ref: '#/components/responses/Html'}
+        '503': {$ref: '#/components/responses/Html'}
+  /dashboard/sections/{section_id}/welds/{weld_id}:
+    parameters:
+      - {$ref: '#/components/parameters/section_id'}
+      - {name: weld_id, in: path, required: true, schema: {type: string}}
+    get:
+      tags: [dashboard]
+      summary: Weld page with its measurement history and force charts (read).
+      operationId: dashboardWeld
+      security: [{cookie: []}, {bearer: []}, {}]
+      parameters:
+        - {name: measurement_id, in: query, required: false, description: Which measurement of the weld; default the latest., schema: {type: string}}
+        - {name: speed_kmh, in: query, required: false, description: Speed of the force history; default the line speed., schema: {type: number, minimum: 5, maximum: 500}}
+        - {name: direction, in: query, required: false, schema: {type: string, enum: [forward, reverse], default: forward}}
+      responses:
+        '200': {$ref: '#/components/responses/Html'}
+        '303': {description: Not signed in; redirect to the sign-in form.}
+        '400': {$ref: '#/components/responses/Html'}
+        '401': {$ref: '#/components/responses/Html'}
+        '403': {$ref: '#/components/responses/Html'}
+        '404': {$ref: '#/components/responses/Html'}
+        '503': {$ref: '#/components/responses/Html'}
+  /dashboard/sign-in:
+    get:
+      tags: [dashboard]
+      summary: Sign-in form (paste a read token).
+      operationId: dashboardSignInForm
+      security: []
+      parameters:
+        - {name: next, in: query, required: false, description: Dashboard path to return to after signing in., schema: {type: string}}
+      responses:
+        '200': {$ref: '#/components/responses/Html'}
+    post:
+      tags: [dashboard]
+      summary: Sign in with a read token; sets the HttpOnly SameSite cookie weldforce_token.
+      operationId: dashboardSignIn
+      security: []
+      requestBody:
+        required: true
+        content:
+          application/x-www-form-urlencoded:
+            schema:
+              type: object
+              properties:
+                token: {type: string}
+                next: {type: string}
+      responses:
+        '303': {description: Signed in; redirect to `next`.}
+        '400': {$ref: '#/components/responses/Html'}
+        '401': {$ref: '#/components/responses/Html'}
+        '403': {$ref: '#/components/responses/Html'}
+        '415': {$ref: '#/components/responses/Html'}
+        '422': {$ref: '#/components/responses/Html'}
+  /dashboard/sign-in/{code}:
+    parameters:
+      - {name: code, in: path, required: true, schema: {type: string}}
+    get:
+      tags: [dashboard]
+      summary: One-time sign-in link (printed by `weldforce demo`).
+      operationId: dashboardSignInLink
+      security: []
+      responses:
+        '303': {description: Signed in; redirect to the dashboard.}
+        '401': {$ref: '#/components/responses/Html'}
+        '404': {$ref: '#/components/responses/Html'}
+  /dashboard/sign-out:
+    post:
+      tags: [dashboard]
+      summary: Sign out (clears the cookie).
+      operationId: dashboardSignOut
+      security: []
+      responses:
+        '303': {description: Signed out; redirect to the sign-in form.}
+        '403': {$ref: '#/components/responses/Html'}
+  /dashboard/assets/style.css:
+    get:
+      tags: [dashboard]
+      summary: Dashboard stylesheet.
+      operationId: dashboardCss
+      security: []
+      responses:
+        '200':
+          description: CSS.
+          content:
+            text/css:
+              schema: {type: string}
+  /dashboard/assets/app.js:
+    get:
+      tags: [dashboard]
+      summary: Dashboard script (progressive enhancement only).
+      operationId: dashboardJs
+      security: []
+      responses:
+        '200':
+          description: JavaScript.
+          content:
+            text/javascript:
+              schema: {type: string}
 components:
   securitySchemes:
     bearer:
@@ -371,6 +631,18 @@ components:
       in: query
       required: false
       schema: {type: integer, minimum: 1, maximum: 1000, default: 100}
+    measured_from:
+      name: measured_from
+      in: query
+      required: false
+      description: RFC 3339 or a date (YYYY-MM-DD); only measurements at or after it.
+      schema: {type: string}
+    measured_to:
+      name: measured_to
+      in: query
+      required: false
+      description: RFC 3339 or a date (YYYY-MM-DD); only measurements at or before it.
+      schema: {type: string}
     cursor:
       name: cursor
       in: query
@@ -378,18 +650,455 @@ components:
       description: Opaque; the `next_cursor` of the previous page.
       schema: {type: string}
   responses:
+    Html:
+      description: An HTML page (errors are HTML pages with the matching status).
+      content:
+        text/html:
+          schema: {type: string}
     Problem:
       description: An RFC 9457 problem.
       content:
         application/problem+json:
           schema: {$ref: '#/components/schemas/Problem'}
   schemas:
+    ExportRow:
+      type: object
+      additionalProperties: false
+      description: |
+        One weld measurement at one speed (`/api/v1/export/welds.*`); forces combine both running
+        directions unless prefixed `forward_`/`reverse_`. A measurement not computed yet has one row
+        with null speed, force, QI and flag fields.
+      required: [section_id, rail, line_speed_kmh, weld_id, measurement_id, measured_at, measurement_count,
+        position_km, rail_side, max_abs_inclination_mrad, max_abs_inclination_25mm_mrad, computed_at, speed_kmh,
+        is_line_speed, qi, max_abs_force_kn, max_force_kn, min_force_kn, daf, contact_loss, outside_linear_range,
+        forward_max_abs_force_kn, forward_position_of_max_mm, reverse_max_abs_force_kn, reverse_position_of_max_mm]
+      properties:
+        section_id: {type: string}
+        rail: {type: string}
+        line_speed_kmh: {type: number}
+        weld_id: {type: string}
+        measurement_id: {type: string}
+        measured_at: {$ref: '#/components/schemas/Timestamp'}
+        measurement_count: {type: integer, minimum: 1}
+        position_km: {type: [number, 'null']}
+        rail_side: {type: [string, 'null'], enum: [left, right, null]}
+        max_abs_inclination_mrad: {type: number}
+        max_abs_inclination_25mm_mrad: {type: number}
+        computed_at: {type: [string, 'null']}
+        speed_kmh: {type: [number, 'null']}
+        is_line_speed: {type: [boolean, 'null']}
+        qi: {type: [number, 'null']}
+        max_abs_force_kn: {type: [number, 'null']}
+        max_force_kn: {type: [number, 'null']}
+        min_force_kn: {type: [number, 'null']}
+        daf: {type: [number, 'null']}
+        contact_loss: {type: [boolean, 'null']}
+        outside_linear_range: {type: [boolean, 'null']}
+        forward_max_abs_force_kn: {type: [number, 'null']}
+        forward_position_of_max_mm: {type: [number, 'null']}
+        reverse_max_abs_force_kn: {type: [number, 'null']}
+        reverse_position_of_max_mm: {type: [number, 'null']}
     Id:
       type: string
       pattern: '^[A-Za-z0-9][A-Za-z0-9._:-]{0,127}$'
     Timestamp:
       type: string
       description: RFC 3339, UTC, whole seconds.
+    StatUnavailable:
+      description: A statistic the population cannot support, and why.
+      type: object
+      additionalProperties: false
+      required: [available, reason]
+      properties:
+        available: {type: boolean, enum: [false]}
+        reason: {type: string}
+    StatTestResult:
+      type: object
+      additionalProperties: false
+      required: [statistic, p_value, statistic_is_lower_bound]
+      properties:
+        available: {type: boolean, enum: [true]}
+        statistic: {type: number}
+        p_value: {type: number, minimum: 0, maximum: 1}
+        statistic_is_lower_bound: {type: boolean}
+    StatSummaryMrad:
+      description: Table 2 statistics (mrad); percentiles by linear interpolation (type 7); sd with divisor n − 1.
+      type: object
+      additionalProperties: false
+      required: [n, mean_mrad, sd_mrad, cov, min_mrad, max_mrad, p50_mrad, p90_mrad, p95_mrad, p99_mrad, notes]
+      properties:
+        available: {type: boolean, enum: [true]}
+        n: {type: integer, minimum: 1}
+        mean_mrad: {type: number}
+        sd_mrad: {type: [number, 'null']}
+        cov: {type: [number, 'null']}
+        min_mrad: {type: number}
+        max_mrad: {type: number}
+        p50_mrad: {type: number}
+        p90_mrad: {type: number}
+        p95_mrad: {type: number}
+        p99_mrad: {type: number}
+        notes: {type: array, items: {type: string}}
+    StatLognormalMrad:
+      description: Maximum-likelihood lognormal, ln(x / 1 mrad) ~ N(mu, sigma²).
+      type: object
+      additionalProperties: false
+      required: [n, mu_ln_mrad, sigma_ln, mean_mrad, sd_mrad, cov, median_mrad]
+      properties:
+        available: {type: boolean, enum: [true]}
+        n: {type: integer, minimum: 2}
+        mu_ln_mrad: {type: number}
+        sigma_ln: {type: number, exclusiveMinimum: 0}
+        mean_mrad: {type: [number, 'null']}
+        sd_mrad: {type: [number, 'null']}
+        cov: {type: [number, 'null']}
+        median_mrad: {type: [number, 'null']}
+    StatHypothesisMrad:
+      description: Tests of one hypothesis against its maximum-likelihood fit (normal on x, or on ln x for the lognormal).
+      type: object
+      additionalProperties: false
+      required: [tested_on, ppcc, tested_n, anderson_darling, kolmogorov_smirnov]
+      properties:
+        available: {type: boolean, enum: [true]}
+        tested_on: {type: string, enum: [x, ln_x]}
+        mean_mrad: {type: number}
+        sd_mrad: {type: number}
+        mu_ln_mrad: {type: number}
+        sigma_ln: {type: number}
+        ppcc: {type: [number, 'null'], minimum: -1, maximum: 1}
+        tested_n: {type: integer, minimum: 3}
+        anderson_darling: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatTestResult'}]}
+        kolmogorov_smirnov: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatTestResult'}]}
+    StatGoodnessOfFitMrad:
+      type: object
+      additionalProperties: false
+      required: [plotting_position, normal, lognormal]
+      properties:
+        plotting_position: {type: string}
+        normal: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatHypothesisMrad'}]}
+        lognormal: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatHypothesisMrad'}]}
+    StatProbabilityPlotMrad:
+      description: Probability-plot points (at most 200, rank-even), z = standard normal variable.
+      type: object
+      additionalProperties: false
+      required: [n, plotting_position, rank, z, value_mrad, ln_value_mrad]
+      properties:
+        available: {type: boolean, enum: [true]}
+        n: {type: integer, minimum: 2}
+        plotting_position: {type: string}
+        rank: {type: array, items: {type: integer, minimum: 1}}
+        z: {type: array, items: {type: number}}
+        value_mrad: {type: array, items: {type: number}}
+        ln_value_mrad: {type: array, items: {type: [number, 'null']}}
+    StatDensityMrad:
+      description: The fitted lognormal pdf (per mrad) from 0 to its 99.5 % quantile.
+      type: object
+      additionalProperties: false
+      required: [distribution, x_mrad, pdf_per_mrad]
+      properties:
+        available: {type: boolean, enum: [true]}
+        distribution: {type: string, enum: [lognormal]}
+        x_mrad: {type: array, items: {type: number}}
+        pdf_per_mrad: {type: array, items: {type: number, minimum: 0}}
+    StatQuantityMrad:
+      type: object
+      additionalProperties: false
+      required: [summary, lognormal, goodness_of_fit, probability_plot, density]
+      properties:
+        summary: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatSummaryMrad'}]}
+        lognormal: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatLognormalMrad'}]}
+        goodness_of_fit: {$ref: '#/components/schemas/StatGoodnessOfFitMrad'}
+        probability_plot: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatProbabilityPlotMrad'}]}
+        density: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatDensityMrad'}]}
+    ForecastDistributionMrad:
+      description: A lognormal with its percentiles (mrad).
+      type: object
+      additionalProperties: false
+      required: [mu_ln_mrad, sigma_ln, mean_mrad, sd_mrad, cov, median_mrad, p90_mrad, p95_mrad, p99_mrad, p999_mrad]
+      properties:
+        mu_ln_mrad: {type: number}
+        sigma_ln: {type: number, exclusiveMinimum: 0}
+        mean_mrad: {type: [number, 'null']}
+        sd_mrad: {type: [number, 'null']}
+        cov: {type: [number, 'null']}
+        median_mrad: {type: [number, 'null']}
+        p90_mrad: {type: [number, 'null']}
+        p95_mrad: {type: [number, 'null']}
+        p99_mrad: {type: [number, 'null']}
+        p999_mrad: {type: [number, 'null']}
+    StatSummaryKn:
+      description: Table 2 statistics (kn); percentiles by linear interpolation (type 7); sd with divisor n − 1.
+      type: object
+      additionalProperties: false
+      required: [n, mean_kn, sd_kn, cov, min_kn, max_kn, p50_kn, p90_kn, p95_kn, p99_kn, notes]
+      properties:
+        available: {type: boolean, enum: [true]}
+        n: {type: integer, minimum: 1}
+        mean_kn: {type: number}
+        sd_kn: {type: [number, 'null']}
+        cov: {type: [number, 'null']}
+        min_kn: {type: number}
+        max_kn: {type: number}
+        p50_kn: {type: number}
+        p90_kn: {type: number}
+        p95_kn: {type: number}
+        p99_kn: {type: number}
+        notes: {type: array, items: {type: string}}
+    StatLognormalKn:
+      description: Maximum-likelihood lognormal, ln(x / 1 kn) ~ N(mu, sigma²).
+      type: object
+      additionalProperties: false
+      required: [n, mu_ln_kn, sigma_ln, mean_kn, sd_kn, cov, median_kn]
+      properties:
+        available: {type: boolean, enum: [true]}
+        n: {type: integer, minimum: 2}
+        mu_ln_kn: {type: number}
+        sigma_ln: {type: number, exclusiveMinimum: 0}
+        mean_kn: {type: [number, 'null']}
+        sd_kn: {type: [number, 'null']}
+        cov: {type: [number, 'null']}
+        median_kn: {type: [number, 'null']}
+    StatHypothesisKn:
+      description: Tests of one hypothesis against its maximum-likelihood fit (normal on x, or on ln x for the lognormal).
+      type: object
+      additionalProperties: false
+      required: [tested_on, ppcc, tested_n, anderson_darling, kolmogorov_smirnov]
+      properties:
+        available: {type: boolean, enum: [true]}
+        tested_on: {type: string, enum: [x, ln_x]}
+        mean_kn: {type: number}
+        sd_kn: {type: number}
+        mu_ln_kn: {type: number}
+        sigma_ln: {type: number}
+        ppcc: {type: [number, 'null'], minimum: -1, maximum: 1}
+        tested_n: {type: integer, minimum: 3}
+        anderson_darling: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatTestResult'}]}
+        kolmogorov_smirnov: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatTestResult'}]}
+    StatGoodnessOfFitKn:
+      type: object
+      additionalProperties: false
+      required: [plotting_position, normal, lognormal]
+      properties:
+        plotting_position: {type: string}
+        normal: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatHypothesisKn'}]}
+        lognormal: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatHypothesisKn'}]}
+    StatProbabilityPlotKn:
+      description: Probability-plot points (at most 200, rank-even), z = standard normal variable.
+      type: object
+      additionalProperties: false
+      required: [n, plotting_position, rank, z, value_kn, ln_value_kn]
+      properties:
+        available: {type: boolean, enum: [true]}
+        n: {type: integer, minimum: 2}
+        plotting_position: {type: string}
+        rank: {type: array, items: {type: integer, minimum: 1}}
+        z: {type: array, items: {type: number}}
+        value_kn: {type: array, items: {type: number}}
+        ln_value_kn: {type: array, items: {type: [number, 'null']}}
+    StatDensityKn:
+      description: The fitted lognormal pdf (per kn) from 0 to its 99.5 % quantile.
+      type: object
+      additionalProperties: false
+      required: [distribution, x_kn, pdf_per_kn]
+      properties:
+        available: {type: boolean, enum: [true]}
+        distribution: {type: string, enum: [lognormal]}
+        x_kn: {type: array, items: {type: number}}
+        pdf_per_kn: {type: array, items: {type: number, minimum: 0}}
+    StatQuantityKn:
+      type: object
+      additionalProperties: false
+      required: [summary, lognormal, goodness_of_fit, probability_plot, density]
+      properties:
+        summary: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatSummaryKn'}]}
+        lognormal: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatLognormalKn'}]}
+        goodness_of_fit: {$ref: '#/components/schemas/StatGoodnessOfFitKn'}
+        probability_plot: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatProbabilityPlotKn'}]}
+        density: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatDensityKn'}]}
+    ForecastDistributionKn:
+      description: A lognormal with its percentiles (kn).
+      type: object
+      additionalProperties: false
+      required: [mu_ln_kn, sigma_ln, mean_kn, sd_kn, cov, median_kn, p90_kn, p95_kn, p99_kn, p999_kn]
+      properties:
+        mu_ln_kn: {type: number}
+        sigma_ln: {type: number, exclusiveMinimum: 0}
+        mean_kn: {type: [number, 'null']}
+        sd_kn: {type: [number, 'null']}
+        cov: {type: [number, 'null']}
+        median_kn: {type: [number, 'null']}
+        p90_kn: {type: [number, 'null']}
+        p95_kn: {type: [number, 'null']}
+        p99_kn: {type: [number, 'null']}
+        p999_kn: {type: [number, 'null']}
+    StatForceOriginLine:
+      description: Least squares through the origin; r_squared = 1 − SSE/Σ(y − ȳ)², r_squared_uncentered = 1 − SSE/Σy².
+      type: object
+      additionalProperties: false
+      required: [n, slope_kn_per_mrad, slope_ci95_low_kn_per_mrad, slope_ci95_high_kn_per_mrad, r_squared, r_squared_uncentered]
+      properties:
+        available: {type: boolean, enum: [true]}
+        n: {type: integer, minimum: 2}
+        slope_kn_per_mrad: {type: number}
+        slope_ci95_low_kn_per_mrad: {type: [number, 'null']}
+        slope_ci95_high_kn_per_mrad: {type: [number, 'null']}
+        r_squared: {type: [number, 'null']}
+        r_squared_uncentered: {type: [number, 'null']}
+    StatForceOlsLine:
+      description: Ordinary least squares.
+      type: object
+      additionalProperties: false
+      required: [n, slope_kn_per_mrad, intercept_kn, slope_ci95_low_kn_per_mrad, slope_ci95_high_kn_per_mrad, r_squared]
+      properties:
+        available: {type: boolean, enum: [true]}
+        n: {type: integer, minimum: 2}
+        slope_kn_per_mrad: {type: number}
+        intercept_kn: {type: number}
+        slope_ci95_low_kn_per_mrad: {type: [number, 'null']}
+        slope_ci95_high_kn_per_mrad: {type: [number, 'null']}
+        r_squared: {type: [number, 'null'], minimum: 0, maximum: 1}
+    StatMeanForceOriginLine:
+      description: Least squares through the origin; r_squared = 1 − SSE/Σ(y − ȳ)², r_squared_uncentered = 1 − SSE/Σy².
+      type: object
+      additionalProperties: false
+      required: [n, slope_kn_per_mps, slope_ci95_low_kn_per_mps, slope_ci95_high_kn_per_mps, r_squared, r_squared_uncentered]
+      properties:
+        available: {type: boolean, enum: [true]}
+        n: {type: integer, minimum: 2}
+        slope_kn_per_mps: {type: number}
+        slope_ci95_low_kn_per_mps: {type: [number, 'null']}
+        slope_ci95_high_kn_per_mps: {type: [number, 'null']}
+        r_squared: {type: [number, 'null']}
+        r_squared_uncentered: {type: [number, 'null']}
+    StatMeanForceOlsLine:
+      description: Ordinary least squares.
+      type: object
+      additionalProperties: false
+      required: [n, slope_kn_per_mps, intercept_kn, slope_ci95_low_kn_per_mps, slope_ci95_high_kn_per_mps, r_squared]
+      properties:
+        available: {type: boolean, enum: [true]}
+        n: {type: integer, minimum: 2}
+        slope_kn_per_mps: {type: number}
+        intercept_kn: {type: number}
+        slope_ci95_low_kn_per_mps: {type: [number, 'null']}
+        slope_ci95_high_kn_per_mps: {type: [number, 'null']}
+        r_squared: {type: [number, 'null'], minimum: 0, maximum: 1}
+    StatGamma:
+      description: 'γ of Eq. 41 (F = γ·θ·V), kN per (m/s · mrad), with its 95 % confidence interval (Student t).'
+      type: object
+      additionalProperties: false
+      required: [method, n, gamma_kn_per_mps_mrad, ci95_low_kn_per_mps_mrad, ci95_high_kn_per_mps_mrad]
+      properties:
+        available: {type: boolean, enum: [true]}
+        method: {type: string}
+        n: {type: integer, minimum: 2}
+        gamma_kn_per_mps_mrad: {type: number}
+        ci95_low_kn_per_mps_mrad: {type: [number, 'null']}
+        ci95_high_kn_per_mps_mrad: {type: [number, 'null']}
+    StatDirection:
+      type: object
+      additionalProperties: false
+      required: [n, force, through_origin, ols, gamma]
+      properties:
+        n: {type: integer, minimum: 0}
+        force: {$ref: '#/components/schemas/StatQuantityKn'}
+        through_origin: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatForceOriginLine'}]}
+        ols: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatForceOlsLine'}]}
+        gamma: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatGamma'}]}
+    StatSpeed:
+      description: 'Per speed: trains passing forward, in reverse, and the larger of both per weld (Fig. 14).'
+      type: object
+      additionalProperties: false
+      required: [speed_kmh, speed_mps, both_over_forward_mean_ratio, forward, reverse, both]
+      properties:
+        speed_kmh: {type: number}
+        speed_mps: {type: number}
+        both_over_forward_mean_ratio: {type: [number, 'null']}
+        forward: {$ref: '#/components/schemas/StatDirection'}
+        reverse: {$ref: '#/components/schemas/StatDirection'}
+        both: {$ref: '#/components/schemas/StatDirection'}
+    StatPooledGamma:
+      type: object
+      additionalProperties: false
+      required: [speeds, all_points, from_speed_slopes]
+      properties:
+        speeds: {type: integer, minimum: 0}
+        all_points: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatGamma'}]}
+        from_speed_slopes: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatGamma'}]}
+    StatMeanForcePoint:
+      type: object
+      additionalProperties: false
+      required: [speed_kmh, speed_mps, n, mean_kn, sd_kn]
+      properties:
+        speed_kmh: {type: number}
+        speed_mps: {type: number}
+        n: {type: integer, minimum: 1}
+        mean_kn: {type: number}
+        sd_kn: {type: [number, 'null']}
+    StatMeanForceVsSpeed:
+      description: Mean max abs force against speed (Fig. 18).
+      type: object
+      additionalProperties: false
+      required: [points, ols, through_origin]
+      properties:
+        points: {type: array, items: {$ref: '#/components/schemas/StatMeanForcePoint'}}
+        ols: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatMeanForceOlsLine'}]}
+        through_origin: {oneOf: [{$ref: '#/components/schemas/StatUnavailable'}, {$ref: '#/components/schemas/StatMeanForceOriginLine'}]}
+    StatPooledGammaByDirection:
+      type: object
+      additionalProperties: false
+      required: [forward, reverse, both]
+      properties:
+        forward: {$ref: '#/components/schemas/StatPooledGamma'}
+        reverse: {$ref: '#/components/schemas/StatPooledGamma'}
+        both: {$ref: '#/components/schemas/StatPooledGamma'}
+    StatMeanForceVsSpeedByDirection:
+      type: object
+      additionalProperties: false
+      required: [forward, reverse, both]
+      properties:
+        forward: {$ref: '#/components/schemas/StatMeanForceVsSpeed'}
+        reverse: {$ref: '#/components/schemas/StatMeanForceVsSpeed'}
+        both: {$ref: '#/components/schemas/StatMeanForceVsSpeed'}
+    Statistics:
+      description: Statistics of a weld population (latest measurement per weld).
+      type: object
+      additionalProperties: false
+      required: [scope, pending_measurements, welds, welds_with_results, inclination, speeds, pooled_gamma, mean_force_vs_speed]
+      properties:
+        scope: {type: object, additionalProperties: false, required: [section_ids, measured_from, measured_to], properties: {section_ids: {type: [array, 'null'], items: {type: string}}, measured_from: {type: [string, 'null']}, measured_to: {type: [string, 'null']}}}
+        pending_measurements: {type: integer, minimum: 0}
+        welds: {type: integer, minimum: 0}
+        welds_with_results: {type: integer, minimum: 0}
+        inclination: {$ref: '#/components/schemas/StatQuantityMrad'}
+        speeds: {type: array, items: {$ref: '#/components/schemas/StatSpeed'}}
+        pooled_gamma: {$ref: '#/components/schemas/StatPooledGammaByDirection'}
+        mean_force_vs_speed: {$ref: '#/components/schemas/StatMeanForceVsSpeedByDirection'}
+    ForecastSpeed:
+      type: object
+      additionalProperties: false
+      required: [speed_kmh, speed_mps, force, probability_above_threshold, expected_welds_above_threshold, density]
+      properties:
+        speed_kmh: {type: number}
+        speed_mps: {type: number}
+        force: {$ref: '#/components/schemas/ForecastDistributionKn'}
+        probability_above_threshold: {type: number, minimum: 0, maximum: 1}
+        expected_welds_above_threshold: {type: [number, 'null'], minimum: 0}
+        density: {oneOf: [{type: 'null'}, {$ref: '#/components/schemas/StatDensityKn'}]}
+    Forecast:
+      description: The lognormal force distribution per speed forecast from inclination statistics (Section 8).
+      type: object
+      additionalProperties: false
+      required: [gamma_kn_per_mps_mrad, gamma_source, threshold_kn, welds, dispersion_source, inclination, speeds, network_welds_with_results]
+      properties:
+        gamma_kn_per_mps_mrad: {type: number, exclusiveMinimum: 0}
+        gamma_source: {type: string, enum: [request, network_pooled_fit, paper_default]}
+        threshold_kn: {type: number, exclusiveMinimum: 0}
+        welds: {type: [integer, 'null'], minimum: 1}
+        dispersion_source: {type: string, enum: [sd, cov, table2_cov]}
+        inclination: {$ref: '#/components/schemas/ForecastDistributionMrad'}
+        speeds: {type: array, items: {$ref: '#/components/schemas/ForecastSpeed'}}
+        network_welds_with_results: {type: integer, minimum: 0}
     Status:
       type: object
       additionalProperties: false

@@ -9,9 +9,9 @@ use crate::model::{Direction, Engine, ModelError};
 use serde::{Deserialize, Serialize};
 
 /// Lowest accepted train speed (km/h).
-pub const MIN_SPEED_KMH: f64 = 5.0;
+pub const MIN_SPEED_KMH: f64 = 10.0;
 /// Highest accepted train speed (km/h).
-pub const MAX_SPEED_KMH: f64 = 500.0;
+pub const MAX_SPEED_KMH: f64 = 400.0;
 
 /// Why an analysis could not run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

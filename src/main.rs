@@ -11,7 +11,10 @@ fn main() {
         Err(e) => {
             // One line for the person at the terminal; clap's full text carries usage hints.
             let text = e.render().to_string();
-            let line = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("invalid arguments");
+            let line = text
+                .lines()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("invalid arguments");
             eprintln!("weldforce: {}", line.trim_start_matches("error: "));
             std::process::exit(2);
         }

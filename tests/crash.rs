@@ -23,14 +23,28 @@ fn free_port() -> u16 {
         .port()
 }
 
-fn serve(db: &Path, port: u16, log: &Path) -> Child {
+/// A running `weldforce serve`; killed (SIGKILL) and reaped when dropped, so a failing
+/// test leaves no process behind.
+struct Server(Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+        }
+        let _ = self.0.wait();
+    }
+}
+
+fn serve(db: &Path, port: u16, log: &Path, workers: u32) -> Server {
     let log = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(log)
         .unwrap();
     Command::new(BIN)
-        .args(["serve", "--listen", &format!("127.0.0.1:{port}"), "--workers", "2"])
+        .args(["serve", "--listen", &format!("127.0.0.1:{port}")])
+        .args(["--workers", &workers.to_string()])
         .args(["--lease-secs", "3"])
         .arg("--database")
         .arg(db)
@@ -38,6 +52,7 @@ fn serve(db: &Path, port: u16, log: &Path) -> Child {
         .stdout(Stdio::null())
         .stderr(log)
         .spawn()
+        .map(Server)
         .unwrap()
 }
 
@@ -49,7 +64,10 @@ async fn wait_ready(addr: SocketAddr) {
                 return;
             }
         }
-        assert!(start.elapsed() < Duration::from_secs(30), "server did not become ready");
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "server did not become ready"
+        );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
 }
@@ -57,9 +75,15 @@ async fn wait_ready(addr: SocketAddr) {
 async fn jobs_done(addr: SocketAddr, auth: &str, jobs: &[String]) -> (i64, i64, Vec<Value>) {
     let (mut done, mut total, mut all) = (0, 0, Vec::new());
     for j in jobs {
-        let r = http(addr, "GET", &format!("/api/v1/jobs/{j}"), &[("authorization", auth)], b"")
-            .await
-            .unwrap();
+        let r = http(
+            addr,
+            "GET",
+            &format!("/api/v1/jobs/{j}"),
+            &[("authorization", auth)],
+            b"",
+        )
+        .await
+        .unwrap();
         let v = r.json();
         done += v["done"].as_i64().unwrap_or(0);
         total += v["total"].as_i64().unwrap_or(0);
@@ -123,25 +147,38 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
     assert!(out.status.success());
     let token = String::from_utf8(out.stdout).unwrap().trim().to_string();
     let auth = format!("Bearer {token}");
-    let json_h = [("authorization", auth.as_str()), ("content-type", "application/json")];
+    let json_h = [
+        ("authorization", auth.as_str()),
+        ("content-type", "application/json"),
+    ];
 
     let port = free_port();
     let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
-    let mut child = serve(&db_path, port, &log);
+    // One compute thread before the kill, so that the kill surely lands mid-computation.
+    let mut child = serve(&db_path, port, &log, 1);
     wait_ready(addr).await;
     let body = br#"{"section_id": "K", "name": "crash", "line_speed_kmh": 100}"#;
-    let r = http(addr, "POST", "/api/v1/sections", &json_h, body).await.unwrap();
+    let r = http(addr, "POST", "/api/v1/sections", &json_h, body)
+        .await
+        .unwrap();
     assert_eq!(r.status, 201);
 
-    // Upload 8 batches of 1000; every accepted id must end with complete results.
-    let (batches, per_batch) = (8, 1000);
+    // Upload 12 batches of 1000; every accepted id must end with complete results.
+    let (batches, per_batch) = (12, 1000);
     let mut accepted: Vec<String> = Vec::new();
     let mut jobs: Vec<String> = Vec::new();
     for b in 0..batches {
-        let batch = serde_json::to_vec(&json_batch(&format!("k{b}"), per_batch, 100 + b as u64)).unwrap();
-        let r = http(addr, "POST", "/api/v1/sections/K/measurements", &json_h, &batch)
-            .await
-            .unwrap();
+        let batch =
+            serde_json::to_vec(&json_batch(&format!("k{b}"), per_batch, 100 + b as u64)).unwrap();
+        let r = http(
+            addr,
+            "POST",
+            "/api/v1/sections/K/measurements",
+            &json_h,
+            &batch,
+        )
+        .await
+        .unwrap();
         assert_eq!(r.status, 202, "{}", String::from_utf8_lossy(&r.body));
         let v = r.json();
         jobs.push(v["job_id"].as_str().unwrap().to_string());
@@ -161,14 +198,20 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
     let done_at_kill = loop {
         let (done, _, _) = jobs_done(addr, &auth, &jobs).await;
         if done >= 300 {
-            child.kill().unwrap(); // SIGKILL on Unix
-            child.wait().unwrap();
+            child.0.kill().unwrap(); // SIGKILL on Unix
+            child.0.wait().unwrap();
             break done;
         }
-        assert!(start.elapsed() < Duration::from_secs(120), "no progress before the kill");
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no progress before the kill"
+        );
         tokio::time::sleep(Duration::from_millis(10)).await;
     };
-    assert!(done_at_kill < n, "computation finished before the kill ({done_at_kill}/{n}); make the batch larger");
+    assert!(
+        done_at_kill < n,
+        "computation finished before the kill ({done_at_kill}/{n}); make the batch larger"
+    );
 
     // At the moment of the kill every measurement has all of its results or none.
     let pool = db(&db_path).await;
@@ -180,8 +223,14 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
     .await
     .unwrap();
     assert_eq!(partial.0, 0, "partially written results after SIGKILL");
-    let (stored,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM measurements").fetch_one(&pool).await.unwrap();
-    assert_eq!(stored, n, "every 202-answered measurement survives the kill");
+    let (stored,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM measurements")
+        .fetch_one(&pool)
+        .await
+        .unwrap();
+    assert_eq!(
+        stored, n,
+        "every 202-answered measurement survives the kill"
+    );
     let (in_flight,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM tasks WHERE status <> 'done'")
         .fetch_one(&pool)
         .await
@@ -190,17 +239,23 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
     pool.close().await;
 
     // Restart on the same database: expired leases are taken again, the rest is computed.
-    let mut child = serve(&db_path, port, &log);
+    let mut child = serve(&db_path, port, &log, 2);
     wait_ready(addr).await;
     let start = Instant::now();
     let all = loop {
         let (done, total, all) = jobs_done(addr, &auth, &jobs).await;
         assert_eq!(total, n);
         assert!(done <= total);
-        if all.iter().all(|j| j["status"] == "succeeded" || j["status"] == "failed") {
+        if all
+            .iter()
+            .all(|j| j["status"] == "succeeded" || j["status"] == "failed")
+        {
             break all;
         }
-        assert!(start.elapsed() < Duration::from_secs(400), "not finished after restart: {done}/{total}");
+        assert!(
+            start.elapsed() < Duration::from_secs(400),
+            "not finished after restart: {done}/{total}"
+        );
         tokio::time::sleep(Duration::from_millis(200)).await;
     };
     for j in &all {
@@ -225,10 +280,17 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
         assert!(ids.contains(id.as_str()), "{id} missing");
     }
     for (id, count, distinct) in &rows {
-        assert_eq!((*count, *distinct), (RESULTS_PER_MEASUREMENT, RESULTS_PER_MEASUREMENT), "{id}");
+        assert_eq!(
+            (*count, *distinct),
+            (RESULTS_PER_MEASUREMENT, RESULTS_PER_MEASUREMENT),
+            "{id}"
+        );
     }
     let (tasks_done, tasks): (i64, i64) =
-        sqlx::query_as("SELECT SUM(status = 'done'), COUNT(*) FROM tasks").fetch_one(&pool).await.unwrap();
+        sqlx::query_as("SELECT SUM(status = 'done'), COUNT(*) FROM tasks")
+            .fetch_one(&pool)
+            .await
+            .unwrap();
     assert_eq!((tasks_done, tasks), (n, n));
     let (recomputed,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM tasks WHERE attempts > 1")
         .fetch_one(&pool)
@@ -241,25 +303,40 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
     let spec = Spec::load();
     let path = format!("/api/v1/measurements/{}", accepted[n as usize - 1]);
     let r = http(addr, "GET", &path, &json_h[..1], b"").await.unwrap();
-    spec.check_response("GET", &path, r.status, r.header("content-type"), &r.body).unwrap();
-    assert_eq!(r.json()["results"].as_array().unwrap().len(), RESULTS_PER_MEASUREMENT as usize);
+    spec.check_response("GET", &path, r.status, r.header("content-type"), &r.body)
+        .unwrap();
+    assert_eq!(
+        r.json()["results"].as_array().unwrap().len(),
+        RESULTS_PER_MEASUREMENT as usize
+    );
     let batch = serde_json::to_vec(&json_batch("k0", per_batch, 100)).unwrap();
-    let r = http(addr, "POST", "/api/v1/sections/K/measurements", &json_h, &batch).await.unwrap();
+    let r = http(
+        addr,
+        "POST",
+        "/api/v1/sections/K/measurements",
+        &json_h,
+        &batch,
+    )
+    .await
+    .unwrap();
     assert_eq!((r.status, r.json()["created"].as_i64()), (202, Some(0)));
 
     // SIGTERM: graceful shutdown, exit code 0.
     let status = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
+        .args(["-TERM", &child.0.id().to_string()])
         .status()
         .unwrap();
     assert!(status.success());
     let start = Instant::now();
     loop {
-        if let Some(s) = child.try_wait().unwrap() {
+        if let Some(s) = child.0.try_wait().unwrap() {
             assert!(s.success(), "exit status {s:?}");
             break;
         }
-        assert!(start.elapsed() < Duration::from_secs(40), "no graceful exit");
+        assert!(
+            start.elapsed() < Duration::from_secs(40),
+            "no graceful exit"
+        );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
 }

@@ -6,6 +6,8 @@
 //! Chromium (Debian package `chromium`) is found on PATH or through `$CHROMIUM`. Without it
 //! the browser test is skipped with a message, unless `CI` is set: then it fails.
 
+mod common;
+
 use std::collections::{BTreeSet, HashSet, VecDeque};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
@@ -446,6 +448,13 @@ fn sign_in_pages_links_and_exports_over_http() {
 
     let json = demo.get("/api/v1/export/welds.json?measurements=all");
     assert_eq!(json.status, 200);
+    let spec = common::Spec::load();
+    let check = |path: &str, r: &Resp| {
+        spec.check_response("GET", path, r.status, r.header("content-type"), &r.body)
+            .unwrap_or_else(|e| panic!("{path} against openapi.yaml: {e}"))
+    };
+    check("/api/v1/export/welds.json", &json);
+    check("/api/v1/export/welds.csv", &csv);
     let v: serde_json::Value = serde_json::from_slice(&json.body).expect("valid JSON");
     let arr = v.as_array().expect("array");
     assert_eq!(arr.len(), n * 5, "every measurement at every speed");
@@ -487,6 +496,8 @@ fn sign_in_pages_links_and_exports_over_http() {
 
     let r = demo.get("/api/v1/export/welds.csv?section_id=nowhere");
     assert_eq!(r.status, 404);
+    check("/api/v1/export/welds.csv", &r);
+    check("/dashboard", &demo.get("/dashboard"));
     assert_eq!(r.header("content-type"), Some("application/problem+json"));
     let r = demo.get("/api/v1/export/welds.csv?speed_kmh=fast&colour=red");
     assert_eq!(r.status, 400);
@@ -633,9 +644,12 @@ fn pages_in_headless_chromium() {
     // A weld measured twice, for the re-measurement view.
     let export = demo.get("/api/v1/export/welds.json?speed_kmh=140");
     let rows: serde_json::Value = serde_json::from_slice(&export.body).expect("json");
-    let twice = rows
-        .as_array()
-        .and_then(|a| a.iter().find(|r| r["measurement_count"] == 2))
+    let all = rows.as_array().expect("array");
+    // Prefer another section than the worst weld's screenshot below, for variety.
+    let twice = all
+        .iter()
+        .find(|r| r["measurement_count"] == 2 && r["section_id"] == "intercity-east")
+        .or_else(|| all.iter().find(|r| r["measurement_count"] == 2))
         .expect("a re-measured weld");
     let twice_path = format!(
         "/dashboard/sections/{}/welds/{}",

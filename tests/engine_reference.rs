@@ -143,7 +143,11 @@ fn random_weld(rng: &mut impl Rng) -> Vec<f64> {
     let depth = rng.random_range(-0.5..0.5);
     let width = rng.random_range(40.0..200.0);
     let centre = rng.random_range(400.0..600.0);
-    let step = if rng.random_bool(0.4) { rng.random_range(-0.4..0.4) } else { 0.0 };
+    let step = if rng.random_bool(0.4) {
+        rng.random_range(-0.4..0.4)
+    } else {
+        0.0
+    };
     let step_len = rng.random_range(10.0..60.0);
     let rough = rng.random_range(0.0..0.03);
     (0..n)
@@ -151,7 +155,8 @@ fn random_weld(rng: &mut impl Rng) -> Vec<f64> {
             let x = i as f64 * 5.0;
             let dip = depth * (-((x - centre) / width).powi(2)).exp();
             let s = step * (0.5 + 0.5 * ((x - centre) / step_len).tanh());
-            let facet = 0.02 * ((x - centre) / 35.0).sin() * (-((x - centre) / 150.0).powi(2)).exp();
+            let facet =
+                0.02 * ((x - centre) / 35.0).sin() * (-((x - centre) / 150.0).powi(2)).exp();
             dip + s + facet + rough * rng.random_range(-1.0..1.0)
         })
         .collect()
@@ -185,7 +190,10 @@ fn reference_peak(r: &Reference, slopes: &[f64], dx: f64, v: f64) -> RefPeak {
     let coarse_max_abs_n = (0..=slopes.len())
         .map(|k| f[k * per].abs())
         .fold(0.0f64, f64::max);
-    RefPeak { max_abs_n, coarse_max_abs_n }
+    RefPeak {
+        max_abs_n,
+        coarse_max_abs_n,
+    }
 }
 
 #[test]
@@ -201,7 +209,10 @@ fn reference_converges_on_its_own() {
     // Same integral on a 2.5 µs grid: the grid max moves by less than 0.05 %.
     let tau = 0.005 / v;
     let nt = (sl.len() as f64 * tau / 2.5e-6) as usize;
-    let b = r.force(&sl, 0.005, v, 2.5e-6, nt).iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let b = r
+        .force(&sl, 0.005, v, 2.5e-6, nt)
+        .iter()
+        .fold(0.0f64, |m, x| m.max(x.abs()));
     assert!((a / b - 1.0).abs() < 5e-4, "{a} vs {b}");
 }
 
@@ -238,7 +249,12 @@ fn engine_matches_reference_on_random_welds_and_speeds() {
                 100.0 * err,
                 100.0 * (1.0 - rp.coarse_max_abs_n / rp.max_abs_n)
             );
-            assert!(err < 0.005, "{kmh} km/h {}: {} vs {reference_kn}", res.direction, res.max_abs_force_kn);
+            assert!(
+                err < 0.005,
+                "{kmh} km/h {}: {} vs {reference_kn}",
+                res.direction,
+                res.max_abs_force_kn
+            );
         }
     }
     eprintln!("worst relative error of max |F|: {:.4} %", 100.0 * worst);
@@ -247,7 +263,9 @@ fn engine_matches_reference_on_random_welds_and_speeds() {
 /// Unit ramp heights (mm) of `slope` over `basis_mm`, then flat, at 5 mm.
 fn ramp_mm(slope: f64, basis_mm: f64, total_mm: f64) -> Vec<f64> {
     let n = (total_mm / 5.0).round() as usize + 1;
-    (0..n).map(|i| slope * (i as f64 * 5.0).min(basis_mm)).collect()
+    (0..n)
+        .map(|i| slope * (i as f64 * 5.0).min(basis_mm))
+        .collect()
 }
 
 #[test]
@@ -284,7 +302,10 @@ fn p1_p2(t_s: &[f64], f: &[f64]) -> (f64, f64) {
 #[test]
 fn fig6_fig7_a_400mm_ramp_gives_narrow_p1_then_broader_higher_p2() {
     let v = 140.0 / 3.6;
-    let z: Vec<f64> = ramp_mm(2e-3, 400.0, 400.0).iter().map(|z| z * 1e-3).collect();
+    let z: Vec<f64> = ramp_mm(2e-3, 400.0, 400.0)
+        .iter()
+        .map(|z| z * 1e-3)
+        .collect();
     let run = |kf: f64| {
         let mut p = ModelParams::default();
         p.track.support_stiffness_n_per_m2 = kf;
@@ -293,12 +314,20 @@ fn fig6_fig7_a_400mm_ramp_gives_narrow_p1_then_broader_higher_p2() {
         p1_p2(&h.t_s, &h.force_n)
     };
     let (p1, p2) = run(50e6);
-    eprintln!("400 mm ramp at 140 km/h: P1 = {:.2} kN, P2 = {:.2} kN", p1 * 1e-3, p2 * 1e-3);
+    eprintln!(
+        "400 mm ramp at 140 km/h: P1 = {:.2} kN, P2 = {:.2} kN",
+        p1 * 1e-3,
+        p2 * 1e-3
+    );
     assert!((p1 * 1e-3 - 14.1).abs() < 0.3, "P1 = {p1}");
     assert!((p2 * 1e-3 - 18.4).abs() < 0.5, "P2 = {p2}");
     assert!(p2 > p1);
     let (q1, q2) = run(100e6);
-    eprintln!("doubled k_f: P1 = {:.2} kN, P2 = {:.2} kN", q1 * 1e-3, q2 * 1e-3);
+    eprintln!(
+        "doubled k_f: P1 = {:.2} kN, P2 = {:.2} kN",
+        q1 * 1e-3,
+        q2 * 1e-3
+    );
     let (g1, g2) = (q1 / p1 - 1.0, q2 / p2 - 1.0);
     assert!(g2 > 0.1 && g2 > 5.0 * g1.abs(), "P1 +{g1}, P2 +{g2}");
 }
@@ -321,7 +350,10 @@ fn fig3_pulse_spectrum_peaks_near_45_hz_and_moves_with_support_stiffness() {
     stiff.track.support_stiffness_n_per_m2 *= 1.5;
     let mut soft = p;
     soft.track.support_stiffness_n_per_m2 *= 0.5;
-    let (fs, fw) = (low_frequency_peak_hz(&stiff).unwrap(), low_frequency_peak_hz(&soft).unwrap());
+    let (fs, fw) = (
+        low_frequency_peak_hz(&stiff).unwrap(),
+        low_frequency_peak_hz(&soft).unwrap(),
+    );
     eprintln!("low-frequency peak: {fw:.2} Hz (k_f/2), {f0:.2} Hz, {fs:.2} Hz (1.5 k_f)");
     assert!(fs > f0 + 1.0 && fw < f0 - 1.0);
 }
@@ -333,23 +365,32 @@ fn fig9a_during_p1_the_rail_follows_and_the_wheel_hardly_moves() {
     let z: Vec<f64> = ramp_mm(2e-3, 25.0, 50.0).iter().map(|z| z * 1e-3).collect();
     let s = e.force_summary(&z, 0.005, v).unwrap();
     let h = e.time_history(&z, 0.005, v, 2001).unwrap();
-    let i = h
-        .t_s
-        .iter()
-        .position(|t| *t >= s.time_of_max_s)
-        .unwrap();
+    let i = h.t_s.iter().position(|t| *t >= s.time_of_max_s).unwrap();
     let (zt, u, w) = (h.excitation_m[i], h.wheel_m[i], h.rail_m[i]);
-    eprintln!("at P1: z = {:.4} mm, rail = {:.4} mm, wheel = {:.5} mm", zt * 1e3, w * 1e3, u * 1e3);
+    eprintln!(
+        "at P1: z = {:.4} mm, rail = {:.4} mm, wheel = {:.5} mm",
+        zt * 1e3,
+        w * 1e3,
+        u * 1e3
+    );
     // The rail gives way under the irregularity (pushed down by a large share of it) while
     // the wheel barely moves: the differential displacement is almost the rail's.
     assert!(-w > 0.4 * zt && -w < zt, "rail {w} vs z {zt}");
     assert!(u.abs() < 0.05 * w.abs(), "wheel {u} vs rail {w}");
     for j in 0..i {
-        assert!(h.wheel_m[j].abs() <= 0.05 * h.rail_m[j].abs() + 1e-12, "t = {}", h.t_s[j]);
+        assert!(
+            h.wheel_m[j].abs() <= 0.05 * h.rail_m[j].abs() + 1e-12,
+            "t = {}",
+            h.t_s[j]
+        );
     }
     // Eq. 3 holds along the history: F = k_H (z + w − u).
     for j in (0..h.t_s.len()).step_by(97) {
         let f = e.hertz_stiffness() * (h.excitation_m[j] + h.rail_m[j] - h.wheel_m[j]);
-        assert!((f - h.force_n[j]).abs() < 1e-3 * h.force_n[j].abs().max(100.0), "{f} vs {}", h.force_n[j]);
+        assert!(
+            (f - h.force_n[j]).abs() < 1e-3 * h.force_n[j].abs().max(100.0),
+            "{f} vs {}",
+            h.force_n[j]
+        );
     }
 }

@@ -193,10 +193,7 @@ impl AppError {
         };
         Problem {
             r#type: format!("urn:weldforce:problem:{}", self.slug()),
-            title: status
-                .canonical_reason()
-                .unwrap_or("Error")
-                .to_string(),
+            title: status.canonical_reason().unwrap_or("Error").to_string(),
             status: status.as_u16(),
             detail,
             errors,

@@ -53,6 +53,13 @@ struct BatchIn {
     measurements: Vec<serde_json::Value>,
 }
 
+/// A JSON batch decoded in one typed pass (the fast path for well-formed batches).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TypedBatchIn {
+    measurements: Vec<MeasurementIn>,
+}
+
 /// Query parameters of a RAILPROF (`text/plain`) upload: the metadata of its one measurement.
 #[derive(Debug, Deserialize, Default)]
 pub struct UploadQuery {
@@ -172,7 +179,12 @@ fn validate(
         h.update(part.as_bytes());
         h.update([0u8]);
     }
-    h.update(meta.position_km.map(f64::to_bits).unwrap_or(u64::MAX).to_le_bytes());
+    h.update(
+        meta.position_km
+            .map(f64::to_bits)
+            .unwrap_or(u64::MAX)
+            .to_le_bytes(),
+    );
     h.update(profile.dx_mm.to_bits().to_le_bytes());
     h.update(profile.x0_mm.to_bits().to_le_bytes());
     for z in &profile.z_mm {
@@ -200,6 +212,27 @@ fn parse_json_batch(
     max_items: usize,
     smoothing: usize,
 ) -> Result<Vec<NewMeasurement>, AppError> {
+    // Fast path: a well-formed batch decodes in one typed pass; only a batch with bad items
+    // takes the item-by-item path below that names every bad item.
+    if let Ok(typed) = serde_json::from_slice::<TypedBatchIn>(body) {
+        check_batch_size(typed.measurements.len(), max_items)?;
+        let mut out = Vec::with_capacity(typed.measurements.len());
+        let mut errors = Vec::new();
+        for (i, m) in typed.measurements.into_iter().enumerate() {
+            match validate_item(section_id, m, i, smoothing) {
+                Ok(n) => out.push(n),
+                Err(e) => errors.extend(e),
+            }
+        }
+        return if errors.is_empty() {
+            Ok(out)
+        } else {
+            Err(AppError::unprocessable(
+                format!("{} error(s) in the batch; nothing was stored", errors.len()),
+                errors,
+            ))
+        };
+    }
     let batch: BatchIn = serde_json::from_slice(body).map_err(|e| {
         if e.is_data() {
             AppError::unprocessable(
@@ -221,26 +254,7 @@ fn parse_json_batch(
                 continue;
             }
         };
-        let profile = Profile::from_heights(m.sample_interval_mm, m.heights_mm).map(|mut p| {
-            if let Some(x0) = m.x0_mm {
-                p.x0_mm = x0;
-            }
-            p
-        });
-        if let Some(x0) = m.x0_mm {
-            if let Err(e) = check_range(x0, -1e6, 1e6) {
-                errors.push(FieldError::index(i, Some("x0_mm"), e));
-                continue;
-            }
-        }
-        let meta = Meta {
-            measurement_id: m.measurement_id,
-            weld_id: m.weld_id,
-            measured_at: m.measured_at,
-            position_km: m.position_km,
-            rail_side: m.rail_side,
-        };
-        match validate(section_id, meta, profile, Origin::Index(i), smoothing) {
+        match validate_item(section_id, m, i, smoothing) {
             Ok(n) => out.push(n),
             Err(e) => errors.extend(e),
         }
@@ -255,9 +269,37 @@ fn parse_json_batch(
     }
 }
 
+fn validate_item(
+    section_id: &str,
+    m: MeasurementIn,
+    i: usize,
+    smoothing: usize,
+) -> Result<NewMeasurement, Vec<FieldError>> {
+    if let Some(x0) = m.x0_mm {
+        check_range(x0, -1e6, 1e6).map_err(|e| vec![FieldError::index(i, Some("x0_mm"), e)])?;
+    }
+    let profile = Profile::from_heights(m.sample_interval_mm, m.heights_mm).map(|mut p| {
+        if let Some(x0) = m.x0_mm {
+            p.x0_mm = x0;
+        }
+        p
+    });
+    let meta = Meta {
+        measurement_id: m.measurement_id,
+        weld_id: m.weld_id,
+        measured_at: m.measured_at,
+        position_km: m.position_km,
+        rail_side: m.rail_side,
+    };
+    validate(section_id, meta, profile, Origin::Index(i), smoothing)
+}
+
 fn check_batch_size(n: usize, max: usize) -> Result<(), AppError> {
     if n == 0 {
-        return Err(AppError::invalid_field("measurements", "the batch is empty"));
+        return Err(AppError::invalid_field(
+            "measurements",
+            "the batch is empty",
+        ));
     }
     if n > max {
         return Err(AppError::invalid_field(
@@ -299,7 +341,10 @@ fn parse_csv_batch(
         .map(|(i, l)| (i + 1, l.trim_end_matches('\r')))
         .filter(|(_, l)| !l.trim().is_empty());
     let Some((hrow, header)) = lines.next() else {
-        return Err(AppError::unprocessable("the CSV is empty", vec![FieldError::row(1, "no header")]));
+        return Err(AppError::unprocessable(
+            "the CSV is empty",
+            vec![FieldError::row(1, "no header")],
+        ));
     };
     let cols: Vec<String> = header
         .split(',')
@@ -318,7 +363,10 @@ fn parse_csv_batch(
     let mut by_id: HashMap<String, usize> = HashMap::new();
     let mut errors = Vec::new();
     for (row, line) in lines {
-        let f: Vec<&str> = line.split(',').map(|s| s.trim().trim_matches('"')).collect();
+        let f: Vec<&str> = line
+            .split(',')
+            .map(|s| s.trim().trim_matches('"'))
+            .collect();
         if f.len() != cols.len() {
             errors.push(FieldError::row(
                 row,
@@ -398,7 +446,10 @@ fn parse_csv_batch(
         if g.x.len() >= geometry::MAX_SAMPLES {
             errors.push(FieldError::row(
                 row,
-                format!("more than {} samples in one measurement", geometry::MAX_SAMPLES),
+                format!(
+                    "more than {} samples in one measurement",
+                    geometry::MAX_SAMPLES
+                ),
             ));
             continue;
         }
@@ -407,7 +458,10 @@ fn parse_csv_batch(
         g.rows.push(row);
     }
     if groups.is_empty() && errors.is_empty() {
-        return Err(AppError::invalid_field("measurements", "the CSV has no data rows"));
+        return Err(AppError::invalid_field(
+            "measurements",
+            "the CSV has no data rows",
+        ));
     }
     let mut out = Vec::with_capacity(groups.len());
     for g in groups {
@@ -415,7 +469,13 @@ fn parse_csv_batch(
             row: e.row.or(Some(g.first_row)),
             reason: format!("measurement {}: {}", g.meta.measurement_id, e.reason),
         });
-        match validate(section_id, g.meta, profile, Origin::Row(g.first_row), smoothing) {
+        match validate(
+            section_id,
+            g.meta,
+            profile,
+            Origin::Row(g.first_row),
+            smoothing,
+        ) {
             Ok(n) => out.push(n),
             Err(e) => errors.extend(e),
         }
@@ -443,7 +503,10 @@ fn parse_railprof_upload(
         ("measured_at", &q.measured_at),
     ] {
         if v.is_none() {
-            missing.push(FieldError::field(name, "required query parameter for a text/plain upload"));
+            missing.push(FieldError::field(
+                name,
+                "required query parameter for a text/plain upload",
+            ));
         }
     }
     if !missing.is_empty() {
@@ -459,14 +522,23 @@ fn parse_railprof_upload(
         position_km: q.position_km,
         rail_side: q.rail_side,
     };
-    validate(section_id, meta, parse_railprof(text), Origin::Row(1), smoothing)
-        .map(|m| vec![m])
-        .map_err(|errors| {
-            AppError::unprocessable(
-                format!("{} error(s) in the upload; nothing was stored", errors.len()),
-                errors,
-            )
-        })
+    validate(
+        section_id,
+        meta,
+        parse_railprof(text),
+        Origin::Row(1),
+        smoothing,
+    )
+    .map(|m| vec![m])
+    .map_err(|errors| {
+        AppError::unprocessable(
+            format!(
+                "{} error(s) in the upload; nothing was stored",
+                errors.len()
+            ),
+            errors,
+        )
+    })
 }
 
 /// The media type of a request without parameters, lowercase.
@@ -490,7 +562,10 @@ pub async fn ingest(
         )));
     }
     let kind = media_type(&headers).unwrap_or_default();
-    if !matches!(kind.as_str(), "application/json" | "text/csv" | "text/plain") {
+    if !matches!(
+        kind.as_str(),
+        "application/json" | "text/csv" | "text/plain"
+    ) {
         return Err(AppError::unsupported_media_type(format!(
             "Content-Type '{kind}' is not accepted; use application/json, text/csv (long format) or text/plain (RAILPROF)"
         )));
@@ -629,7 +704,11 @@ pub async fn get_one(
     let results = results::for_measurement(&state.db, &measurement_id).await?;
     let (job_id, status, error) = match task {
         Some((job, s, err)) => {
-            let status = if s == "done" { "computed".to_string() } else { s };
+            let status = if s == "done" {
+                "computed".to_string()
+            } else {
+                s
+            };
             (Some(job), status, err)
         }
         None if meta.computed_at.is_some() => (None, "computed".to_string(), None),
@@ -694,7 +773,10 @@ pub async fn history(
     };
     let points = q.points.unwrap_or(1000);
     if !(2..=20_000).contains(&points) {
-        return Err(AppError::invalid_field("points", format!("{points} is outside 2–20000")));
+        return Err(AppError::invalid_field(
+            "points",
+            format!("{points} is outside 2–20000"),
+        ));
     }
     let input = measurements::load_one_for_compute(&state.db, &measurement_id)
         .await?

@@ -102,7 +102,9 @@ impl Metrics {
     /// gauges read from the database at scrape time.
     pub fn render(&self, queue: &[(String, String, i64)]) -> String {
         let mut out = String::new();
-        out.push_str("# HELP weldforce_http_requests_total HTTP requests by method, route and status.\n");
+        out.push_str(
+            "# HELP weldforce_http_requests_total HTTP requests by method, route and status.\n",
+        );
         out.push_str("# TYPE weldforce_http_requests_total counter\n");
         if let Ok(m) = self.requests.lock() {
             for ((method, route, status), n) in m.iter() {
@@ -113,7 +115,9 @@ impl Metrics {
                 );
             }
         }
-        out.push_str("# HELP weldforce_measurements_ingested_total Measurements newly stored by uploads.\n");
+        out.push_str(
+            "# HELP weldforce_measurements_ingested_total Measurements newly stored by uploads.\n",
+        );
         out.push_str("# TYPE weldforce_measurements_ingested_total counter\n");
         let _ = writeln!(
             out,
@@ -153,7 +157,9 @@ impl Metrics {
 }
 
 fn escape(s: &str) -> String {
-    s.replace('\\', "\\\\").replace('"', "\\\"").replace('\n', "\\n")
+    s.replace('\\', "\\\\")
+        .replace('"', "\\\"")
+        .replace('\n', "\\n")
 }
 
 /// A random id of this process, prefixing request ids so they are unique across restarts.
@@ -166,8 +172,7 @@ fn sane_request_id(v: &HeaderValue) -> Option<String> {
     let s = v.to_str().ok()?;
     (!s.is_empty()
         && s.len() <= 128
-        && s
-            .bytes()
+        && s.bytes()
             .all(|b| b.is_ascii_alphanumeric() || b"-_.:".contains(&b)))
     .then(|| s.to_string())
 }

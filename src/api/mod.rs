@@ -164,7 +164,10 @@ pub async fn test_state_with(
 }
 
 /// For tests and tools: creates a token of `scope` and returns it (the secret string).
-pub async fn create_token(state: &AppState, scope: Scope) -> Result<String, crate::store::StoreError> {
+pub async fn create_token(
+    state: &AppState,
+    scope: Scope,
+) -> Result<String, crate::store::StoreError> {
     let (token, _) = crate::store::tokens::create(&state.db, scope, "test").await?;
     Ok(token)
 }

@@ -1,8 +1,12 @@
 //! Track sections: create, list, read, change (a change of parameters or line speed
 //! re-queues the computation of every measurement of the section).
 
-use super::validate::{check_id, check_label, check_limit, check_range, decode_cursor, encode_cursor};
-use super::{ApiJson, ApiPath, ApiQuery, AppError, AppState, FieldError, RequireAdmin, RequireRead};
+use super::validate::{
+    check_id, check_label, check_limit, check_range, decode_cursor, encode_cursor,
+};
+use super::{
+    ApiJson, ApiPath, ApiQuery, AppError, AppState, FieldError, RequireAdmin, RequireRead,
+};
 use crate::analysis::{MAX_SPEED_KMH, MIN_SPEED_KMH};
 use crate::geometry::Profile;
 use crate::jobs::queue::{self, JobKind};
@@ -157,11 +161,20 @@ fn check_ranges(p: &ModelParams) -> Vec<FieldError> {
         ("vehicle.wheel_radius_m", Some(v.wheel_radius_m)),
         ("vehicle.railhead_radius_m", Some(v.railhead_radius_m)),
         ("vehicle.wheel_mass_kg", Some(v.wheel_mass_kg)),
-        ("vehicle.primary_stiffness_n_per_m", Some(v.primary_stiffness_n_per_m)),
+        (
+            "vehicle.primary_stiffness_n_per_m",
+            Some(v.primary_stiffness_n_per_m),
+        ),
         ("vehicle.hertz_stiffness_n_per_m", v.hertz_stiffness_n_per_m),
-        ("track.bending_stiffness_n_m2", Some(t.bending_stiffness_n_m2)),
+        (
+            "track.bending_stiffness_n_m2",
+            Some(t.bending_stiffness_n_m2),
+        ),
         ("track.rail_mass_kg_per_m", Some(t.rail_mass_kg_per_m)),
-        ("track.support_stiffness_n_per_m2", Some(t.support_stiffness_n_per_m2)),
+        (
+            "track.support_stiffness_n_per_m2",
+            Some(t.support_stiffness_n_per_m2),
+        ),
     ];
     values
         .iter()
@@ -242,7 +255,10 @@ pub async fn create(
         Err(_) => {
             errors.push(FieldError::field(
                 "rail",
-                format!("unknown rail '{}' (known: 54E1, 60E1)", body.rail.clone().unwrap_or_default()),
+                format!(
+                    "unknown rail '{}' (known: 54E1, 60E1)",
+                    body.rail.clone().unwrap_or_default()
+                ),
             ));
             RailPreset::default()
         }

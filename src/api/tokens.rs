@@ -31,10 +31,9 @@ pub async fn create(
     _admin: RequireAdmin,
     ApiJson(body): ApiJson<TokenCreate>,
 ) -> Result<(StatusCode, Json<TokenCreated>), AppError> {
-    let scope: Scope = body
-        .scope
-        .parse()
-        .map_err(|e: String| AppError::unprocessable(e.clone(), vec![FieldError::field("scope", e)]))?;
+    let scope: Scope = body.scope.parse().map_err(|e: String| {
+        AppError::unprocessable(e.clone(), vec![FieldError::field("scope", e)])
+    })?;
     let name = body.name.unwrap_or_default();
     if name.chars().count() > 200 || name.chars().any(char::is_control) {
         return Err(AppError::invalid_field(

@@ -28,7 +28,9 @@ pub struct BenchArgs {
 /// Runs `weldforce bench`.
 pub fn run(args: BenchArgs) -> Result<(), CliError> {
     if args.welds == 0 || !(args.seconds.is_finite() && args.seconds > 0.0) {
-        return Err(CliError::Usage("--welds and --seconds must be positive".into()));
+        return Err(CliError::Usage(
+            "--welds and --seconds must be positive".into(),
+        ));
     }
     let threads = args
         .threads
@@ -39,7 +41,8 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Runtime(e.to_string()))?;
     let speeds = [40.0, 80.0, 140.0, 200.0, 300.0];
     let profiles = crate::synth::profiles(2008, args.welds);
-    let engine = Engine::new(ModelParams::default()).map_err(|e| CliError::Runtime(e.to_string()))?;
+    let engine =
+        Engine::new(ModelParams::default()).map_err(|e| CliError::Runtime(e.to_string()))?;
     let config = AnalysisConfig::default();
     // Warm-up: kernels for these speeds, thread-local buffers.
     pool.install(|| {
@@ -55,7 +58,10 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
             profiles
                 .par_iter()
                 .map(|p| match engine.analyze(p, &config, &speeds) {
-                    Ok(a) => (a.results.len(), a.results.iter().map(|r| r.max_abs_force_kn).sum::<f64>()),
+                    Ok(a) => (
+                        a.results.len(),
+                        a.results.iter().map(|r| r.max_abs_force_kn).sum::<f64>(),
+                    ),
                     Err(_) => (0, 0.0),
                 })
                 .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))

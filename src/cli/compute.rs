@@ -28,7 +28,12 @@ pub struct ComputeArgs {
     #[arg(long, value_name = "PATH")]
     pub input: PathBuf,
     /// Train speeds (km/h), comma-separated.
-    #[arg(long, value_name = "KMH,...", value_delimiter = ',', default_value = "40,80,140,200,300")]
+    #[arg(
+        long,
+        value_name = "KMH,...",
+        value_delimiter = ',',
+        default_value = "40,80,140,200,300"
+    )]
     pub speeds_kmh: Vec<f64>,
     /// Width of the contact-patch running average (odd; 1 = none).
     #[arg(long, value_name = "N", default_value_t = 5)]
@@ -86,7 +91,9 @@ fn setup(args: &ComputeArgs) -> Result<Setup, CliError> {
     };
     crate::geometry::check_smoothing(config.smoothing_points).map_err(|e| usage(&e))?;
     if args.speeds_kmh.is_empty() {
-        return Err(CliError::Usage("--speeds-kmh needs at least one speed".into()));
+        return Err(CliError::Usage(
+            "--speeds-kmh needs at least one speed".into(),
+        ));
     }
     for &v in &args.speeds_kmh {
         if !(v.is_finite()
@@ -269,7 +276,12 @@ impl Progress {
 }
 
 /// Writes one CSV per speed and direction: `<stem>_<speed>kmh_<direction>.csv`.
-fn write_histories(setup: &Setup, profile: &Profile, input: &Path, dir: &Path) -> Result<(), CliError> {
+fn write_histories(
+    setup: &Setup,
+    profile: &Profile,
+    input: &Path,
+    dir: &Path,
+) -> Result<(), CliError> {
     let stem = input
         .file_stem()
         .and_then(|s| s.to_str())

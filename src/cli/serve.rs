@@ -12,40 +12,85 @@ use std::time::Duration;
 #[derive(Debug, clap::Args)]
 pub struct ServeArgs {
     /// Address and port to listen on.
-    #[arg(long, env = "WELDFORCE_LISTEN", default_value = "127.0.0.1:8080", value_name = "ADDR:PORT")]
+    #[arg(
+        long,
+        env = "WELDFORCE_LISTEN",
+        default_value = "127.0.0.1:8080",
+        value_name = "ADDR:PORT"
+    )]
     pub listen: String,
     /// SQLite database file; created and migrated on start.
-    #[arg(long, env = "WELDFORCE_DATABASE", default_value = "weldforce.db", value_name = "PATH")]
+    #[arg(
+        long,
+        env = "WELDFORCE_DATABASE",
+        default_value = "weldforce.db",
+        value_name = "PATH"
+    )]
     pub database: PathBuf,
     /// Computation threads (default: the number of cores).
     #[arg(long, env = "WELDFORCE_WORKERS", value_name = "N")]
     pub workers: Option<usize>,
     /// Speeds computed for every weld, km/h, comma-separated; each section's line speed is always added.
-    #[arg(long, env = "WELDFORCE_SPEEDS_KMH", default_value = "40,80,140,200,300", value_name = "LIST")]
+    #[arg(
+        long,
+        env = "WELDFORCE_SPEEDS_KMH",
+        default_value = "40,80,140,200,300",
+        value_name = "LIST"
+    )]
     pub speeds_kmh: String,
     /// QI limit table: admissible 25 mm inclination per speed, `SPEED_KMH:MRAD,...`.
-    #[arg(long, env = "WELDFORCE_QI_TABLE", default_value = "40:3.2,300:1.0", value_name = "TABLE")]
+    #[arg(
+        long,
+        env = "WELDFORCE_QI_TABLE",
+        default_value = "40:3.2,300:1.0",
+        value_name = "TABLE"
+    )]
     pub qi_table: String,
     /// Width of the contact-patch running average (odd, 1–51).
-    #[arg(long, env = "WELDFORCE_SMOOTHING_POINTS", default_value_t = 5, value_name = "N")]
+    #[arg(
+        long,
+        env = "WELDFORCE_SMOOTHING_POINTS",
+        default_value_t = 5,
+        value_name = "N"
+    )]
     pub smoothing_points: usize,
     /// Largest accepted request body in bytes (larger: 413).
     #[arg(long, env = "WELDFORCE_BODY_LIMIT_BYTES", default_value_t = DEFAULT_BODY_LIMIT_BYTES, value_name = "BYTES")]
     pub body_limit_bytes: usize,
     /// Most measurements in one upload batch.
-    #[arg(long, env = "WELDFORCE_MAX_BATCH", default_value_t = 10_000, value_name = "N")]
+    #[arg(
+        long,
+        env = "WELDFORCE_MAX_BATCH",
+        default_value_t = 10_000,
+        value_name = "N"
+    )]
     pub max_batch: usize,
     /// Allow reads (GET of sections, measurements, welds, jobs, statistics, dashboard) without a token.
     #[arg(long, env = "WELDFORCE_PUBLIC_READ", value_parser = clap::builder::BoolishValueParser::new(), default_value_t = false, num_args = 0..=1, default_missing_value = "true")]
     pub public_read: bool,
     /// Lease of a claimed computation (seconds); extended while computing, re-queued when expired.
-    #[arg(long, env = "WELDFORCE_LEASE_SECS", default_value_t = 30, value_name = "SECONDS")]
+    #[arg(
+        long,
+        env = "WELDFORCE_LEASE_SECS",
+        default_value_t = 30,
+        value_name = "SECONDS"
+    )]
     pub lease_secs: u64,
     /// Attempts before a measurement's computation is marked failed.
-    #[arg(long, env = "WELDFORCE_MAX_ATTEMPTS", default_value_t = 3, value_name = "N")]
+    #[arg(
+        long,
+        env = "WELDFORCE_MAX_ATTEMPTS",
+        default_value_t = 3,
+        value_name = "N"
+    )]
     pub max_attempts: u32,
     /// Log format: `text` or `json` (level from RUST_LOG, default info).
-    #[arg(long, env = "WELDFORCE_LOG_FORMAT", default_value = "text", value_name = "FORMAT")]
+    #[arg(
+        long,
+        env = "WELDFORCE_LOG_FORMAT",
+        default_value = "text",
+        value_name = "FORMAT"
+    )]
     pub log_format: String,
 }
 
@@ -74,9 +119,10 @@ pub fn parse_speeds(s: &str) -> Result<Vec<f64>, String> {
 impl ServeArgs {
     /// The service configuration these arguments describe.
     pub fn config(&self) -> Result<ServiceConfig, CliError> {
-        let listen: SocketAddr = self.listen.parse().map_err(|_| {
-            CliError::Usage(format!("--listen '{}' is not ADDR:PORT", self.listen))
-        })?;
+        let listen: SocketAddr = self
+            .listen
+            .parse()
+            .map_err(|_| CliError::Usage(format!("--listen '{}' is not ADDR:PORT", self.listen)))?;
         let speeds_kmh = parse_speeds(&self.speeds_kmh)
             .map_err(|e| CliError::Usage(format!("--speeds-kmh: {e}")))?;
         let qi_table = QiTable::parse(&self.qi_table)
@@ -86,10 +132,14 @@ impl ServeArgs {
         let defaults = ServiceConfig::default();
         let workers = self.workers.unwrap_or(defaults.workers);
         if !(1..=256).contains(&workers) {
-            return Err(CliError::Usage(format!("--workers {workers} is outside 1–256")));
+            return Err(CliError::Usage(format!(
+                "--workers {workers} is outside 1–256"
+            )));
         }
         if self.body_limit_bytes < 1024 {
-            return Err(CliError::Usage("--body-limit-bytes must be at least 1024".into()));
+            return Err(CliError::Usage(
+                "--body-limit-bytes must be at least 1024".into(),
+            ));
         }
         if !(1..=1_000_000).contains(&self.max_batch) {
             return Err(CliError::Usage("--max-batch must be 1–1000000".into()));
@@ -166,9 +216,9 @@ pub async fn shutdown_signal() {
 /// Serves `config` until SIGINT/SIGTERM: HTTP, workers and a graceful stop.
 pub async fn serve(config: ServiceConfig) -> Result<(), CliError> {
     let listen = config.listen;
-    let state = AppState::new(config).await.map_err(|e| {
-        CliError::Runtime(format!("cannot open the database: {e}"))
-    })?;
+    let state = AppState::new(config)
+        .await
+        .map_err(|e| CliError::Runtime(format!("cannot open the database: {e}")))?;
     let listener = tokio::net::TcpListener::bind(listen)
         .await
         .map_err(|e| CliError::Runtime(format!("cannot listen on {listen}: {e}")))?;

@@ -24,13 +24,23 @@ pub enum TokenAction {
         #[arg(long, default_value = "")]
         name: String,
         /// SQLite database file.
-        #[arg(long, env = "WELDFORCE_DATABASE", default_value = "weldforce.db", value_name = "PATH")]
+        #[arg(
+            long,
+            env = "WELDFORCE_DATABASE",
+            default_value = "weldforce.db",
+            value_name = "PATH"
+        )]
         database: PathBuf,
     },
     /// List tokens (id, scope, name, created, revoked), tab-separated.
     List {
         /// SQLite database file.
-        #[arg(long, env = "WELDFORCE_DATABASE", default_value = "weldforce.db", value_name = "PATH")]
+        #[arg(
+            long,
+            env = "WELDFORCE_DATABASE",
+            default_value = "weldforce.db",
+            value_name = "PATH"
+        )]
         database: PathBuf,
     },
     /// Revoke a token by its id (the part after `wf_`, before the second `_`).
@@ -38,7 +48,12 @@ pub enum TokenAction {
         /// The token id.
         token_id: String,
         /// SQLite database file.
-        #[arg(long, env = "WELDFORCE_DATABASE", default_value = "weldforce.db", value_name = "PATH")]
+        #[arg(
+            long,
+            env = "WELDFORCE_DATABASE",
+            default_value = "weldforce.db",
+            value_name = "PATH"
+        )]
         database: PathBuf,
     },
 }

@@ -122,9 +122,9 @@ impl QiTable {
     pub fn parse(s: &str) -> Result<Self, GeometryError> {
         let mut pts = Vec::new();
         for part in s.split(',').filter(|p| !p.trim().is_empty()) {
-            let (v, a) = part.split_once(':').ok_or_else(|| {
-                GeometryError::QiTable(format!("'{part}' is not SPEED_KMH:MRAD"))
-            })?;
+            let (v, a) = part
+                .split_once(':')
+                .ok_or_else(|| GeometryError::QiTable(format!("'{part}' is not SPEED_KMH:MRAD")))?;
             let num = |t: &str| {
                 t.trim()
                     .parse::<f64>()
@@ -196,7 +196,9 @@ mod tests {
         assert!((m.max_abs_inclination_mrad - 200.0).abs() < 1e-9);
         assert!((m.max_abs_inclination_25mm_mrad - 40.0).abs() < 1e-9);
         // Sliding 25 mm differences are averages of 5 mm slopes: never larger.
-        let z: Vec<f64> = (0..200).map(|i| ((i * 37 % 11) as f64 * 0.03).sin()).collect();
+        let z: Vec<f64> = (0..200)
+            .map(|i| ((i * 37 % 11) as f64 * 0.03).sin())
+            .collect();
         let m = inclinations(&smooth(&z, 5), 5.0);
         assert!(m.max_abs_inclination_25mm_mrad <= m.max_abs_inclination_mrad + 1e-12);
         assert_eq!(qi_lag(5.0), 5);

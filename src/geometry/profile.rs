@@ -9,6 +9,8 @@ pub const MAX_SAMPLES: usize = 20_000;
 pub const MIN_INTERVAL_MM: f64 = 0.5;
 /// Largest accepted sample spacing (mm).
 pub const MAX_INTERVAL_MM: f64 = 50.0;
+/// Longest accepted profile (mm): weld records are about 1 m; 5 m bounds the work per weld.
+pub const MAX_LENGTH_MM: f64 = 5_000.0;
 /// Largest accepted absolute height (mm): anything larger is not a weld irregularity.
 pub const MAX_ABS_HEIGHT_MM: f64 = 20.0;
 /// Tolerated relative deviation of a sample spacing from the mean spacing.
@@ -59,6 +61,7 @@ impl Profile {
             )));
         }
         check_heights(&z_mm, |i| i + 1)?;
+        check_length(dx_mm * (z_mm.len() - 1) as f64)?;
         Ok(Self {
             x0_mm: 0.0,
             dx_mm,
@@ -103,10 +106,13 @@ impl Profile {
             if ((step - dx) / dx).abs() > UNIFORMITY_TOLERANCE {
                 return Err(ProfileError::at(
                     row(i),
-                    format!("x spacing {step} mm differs from the mean {dx:.4} mm by more than 1 %"),
+                    format!(
+                        "x spacing {step} mm differs from the mean {dx:.4} mm by more than 1 %"
+                    ),
                 ));
             }
         }
+        check_length(x_mm[n - 1] - x_mm[0])?;
         Ok(Self {
             x0_mm: x_mm[0],
             dx_mm: dx,
@@ -135,6 +141,15 @@ impl Profile {
     }
 }
 
+fn check_length(length_mm: f64) -> Result<(), ProfileError> {
+    if length_mm > MAX_LENGTH_MM {
+        return Err(ProfileError::whole(format!(
+            "profile is {length_mm:.0} mm long; at most {MAX_LENGTH_MM:.0} mm is accepted"
+        )));
+    }
+    Ok(())
+}
+
 fn check_count(n: usize) -> Result<(), ProfileError> {
     if n < MIN_SAMPLES {
         return Err(ProfileError::whole(format!(
@@ -153,7 +168,10 @@ fn check_heights(z_mm: &[f64], row: impl Fn(usize) -> usize) -> Result<(), Profi
     check_count(z_mm.len())?;
     for (i, z) in z_mm.iter().enumerate() {
         if !z.is_finite() {
-            return Err(ProfileError::at(row(i), format!("height {z} is not finite")));
+            return Err(ProfileError::at(
+                row(i),
+                format!("height {z} is not finite"),
+            ));
         }
         if z.abs() > MAX_ABS_HEIGHT_MM {
             return Err(ProfileError::at(
@@ -289,7 +307,11 @@ mod tests {
     fn csv(n: usize, dx: f64) -> String {
         let mut s = String::from("x_mm,z_mm\n");
         for i in 0..n {
-            s.push_str(&format!("{},{}\n", i as f64 * dx, (i as f64 * 0.1).sin() * 0.2));
+            s.push_str(&format!(
+                "{},{}\n",
+                i as f64 * dx,
+                (i as f64 * 0.1).sin() * 0.2
+            ));
         }
         s
     }
@@ -301,13 +323,19 @@ mod tests {
         assert!((p.dx_mm - 5.0).abs() < 1e-12);
         let mut r = String::from("x vert hor\n");
         for i in 0..241 {
-            r.push_str(&format!("{}  {:.3}  0.000\n", -600.0 + 5.0 * i as f64, 0.01 * i as f64 % 1.0));
+            r.push_str(&format!(
+                "{}  {:.3}  0.000\n",
+                -600.0 + 5.0 * i as f64,
+                0.01 * i as f64 % 1.0
+            ));
         }
         let p = parse_profile_text(&r).unwrap();
         assert_eq!(p.len(), 241);
         assert_eq!(p.x0_mm, -600.0);
         // Without header, two columns.
-        let p = parse_profile_text("0 0.1\n5 0.2\n10 0.1\n15 0\n20 0\n25 0\n30 0\n35 0\n40 0\n45 0\n").unwrap();
+        let p =
+            parse_profile_text("0 0.1\n5 0.2\n10 0.1\n15 0\n20 0\n25 0\n30 0\n35 0\n40 0\n45 0\n")
+                .unwrap();
         assert_eq!(p.len(), 10);
     }
 
@@ -324,7 +352,10 @@ mod tests {
         let s = csv(20, 5.0).replacen("\n10,", "\n10,25.0,", 1);
         assert!(parse_profile_text(&s).is_err());
         let s = csv(20, 5.0).replace("x_mm,z_mm", "a,b");
-        assert!(parse_profile_text(&s).unwrap_err().to_string().contains("header"));
+        assert!(parse_profile_text(&s)
+            .unwrap_err()
+            .to_string()
+            .contains("header"));
         let e = parse_profile_text(&csv(20, 0.1)).unwrap_err();
         assert!(e.reason.contains("outside"), "{e}");
         let e = parse_profile_text(&csv(20, 60.0)).unwrap_err();
@@ -345,5 +376,7 @@ mod tests {
         assert_eq!(e.row, Some(4));
         assert!(Profile::from_heights(0.4, vec![0.0; 20]).is_err());
         assert!(Profile::from_heights(5.0, vec![0.0; 9]).is_err());
+        let e = Profile::from_heights(50.0, vec![0.0; 200]).unwrap_err();
+        assert!(e.reason.contains("mm long"), "{e}");
     }
 }

@@ -111,7 +111,11 @@ impl Compute {
     }
 
     /// Maps `f` over `items` in parallel on this pool (call from inside [`Compute::run`]).
-    pub fn par_map<T: Sync, R: Send>(&self, items: &[T], f: impl Fn(&T) -> R + Sync + Send) -> Vec<R> {
+    pub fn par_map<T: Sync, R: Send>(
+        &self,
+        items: &[T],
+        f: impl Fn(&T) -> R + Sync + Send,
+    ) -> Vec<R> {
         use rayon::prelude::*;
         match &self.pool {
             Some(p) => p.install(|| items.par_iter().map(&f).collect()),
@@ -147,8 +151,10 @@ impl Compute {
     ) -> Result<WeldAnalysis, ComputeError> {
         let engine = self.engine(params)?;
         let config = &self.config;
-        catch_unwind(AssertUnwindSafe(|| engine.analyze(profile, config, speeds_kmh)))
-            .map_err(|p| ComputeError::Panicked(panic_message(p)))?
-            .map_err(ComputeError::from)
+        catch_unwind(AssertUnwindSafe(|| {
+            engine.analyze(profile, config, speeds_kmh)
+        }))
+        .map_err(|p| ComputeError::Panicked(panic_message(p)))?
+        .map_err(ComputeError::from)
     }
 }

@@ -47,7 +47,11 @@ pub fn start_workers(state: &AppState) -> WorkerHandle {
     let mut tasks = Vec::with_capacity(loops + 1);
     for i in 0..loops {
         let owner = format!("{owner_prefix}{i}");
-        tasks.push(tokio::spawn(claim_loop(state.clone(), owner, stop_rx.clone())));
+        tasks.push(tokio::spawn(claim_loop(
+            state.clone(),
+            owner,
+            stop_rx.clone(),
+        )));
     }
     tasks.push(tokio::spawn(reaper(state.clone(), stop_rx)));
     WorkerHandle {
@@ -200,7 +204,10 @@ async fn process(
     let outcomes: Vec<(Claimed, Outcome)> = tasks
         .into_iter()
         .map(|t| {
-            let outcome = match (by_id.remove(&t.measurement_id), inputs.get(&t.measurement_id)) {
+            let outcome = match (
+                by_id.remove(&t.measurement_id),
+                inputs.get(&t.measurement_id),
+            ) {
                 (Some(Ok(c)), _) => Outcome::Done(c),
                 (Some(Err(e)), _) => Outcome::Failed(e),
                 (None, Some(Err(e))) => Outcome::Failed(e.clone()),

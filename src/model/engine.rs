@@ -12,16 +12,16 @@ use super::params::{ModelParams, ParamError};
 use super::response::RampResponse;
 use super::transfer::Transfer;
 use num_complex::Complex64;
+use rustfft::{Fft, FftPlanner};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::fmt;
 use std::str::FromStr;
-use rustfft::{Fft, FftPlanner};
 use std::sync::{Arc, Mutex, RwLock};
 
 /// Longest sub-step of the evaluation grid (s). The P1 peak lasts 0.2–0.3 ms; cubic pieces
 /// of this length locate it to well under 0.1 % (measured against the slow reference).
-pub const MAX_SUBSTEP_S: f64 = 150e-6;
+pub const MAX_SUBSTEP_S: f64 = 250e-6;
 /// Table duration built up front (s): a 1.2 m profile at 20 km/h.
 const DEFAULT_DURATION_S: f64 = 0.25;
 
@@ -145,7 +145,9 @@ pub struct Engine {
 
 impl fmt::Debug for Engine {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_struct("Engine").field("params", &self.params).finish()
+        f.debug_struct("Engine")
+            .field("params", &self.params)
+            .finish()
     }
 }
 
@@ -207,13 +209,19 @@ impl Engine {
         let ramp = self.ramp(half as f64 * tau);
         let (fft, ifft) = {
             let mut planner = self.planner.lock().unwrap_or_else(|e| e.into_inner());
-            (planner.plan_fft_forward(size), planner.plan_fft_inverse(size))
+            (
+                planner.plan_fft_forward(size),
+                planner.plan_fft_inverse(size),
+            )
         };
         let mut g = vec![Complex64::new(0.0, 0.0); q * size];
         let mut d = vec![Complex64::new(0.0, 0.0); q * size];
         let mut scratch = vec![Complex64::new(0.0, 0.0); fft.get_inplace_scratch_len()];
         for r in 0..q {
-            let (gr, dr) = (&mut g[r * size..(r + 1) * size], &mut d[r * size..(r + 1) * size]);
+            let (gr, dr) = (
+                &mut g[r * size..(r + 1) * size],
+                &mut d[r * size..(r + 1) * size],
+            );
             for m in 0..half {
                 let t = (m as f64 + r as f64 / q as f64) * tau;
                 gr[m] = Complex64::new(ramp.force(t), 0.0);
@@ -237,7 +245,12 @@ impl Engine {
     }
 
     /// Force extremes for one excitation (heights in m at spacing `dx_m`) passed at `v` m/s.
-    pub fn force_summary(&self, z_m: &[f64], dx_m: f64, v: f64) -> Result<ForceSummary, ModelError> {
+    pub fn force_summary(
+        &self,
+        z_m: &[f64],
+        dx_m: f64,
+        v: f64,
+    ) -> Result<ForceSummary, ModelError> {
         Ok(self.force_summaries(&[z_m], dx_m, &[v])?[0][0])
     }
 
@@ -273,13 +286,18 @@ impl Engine {
             return Ok(Vec::new());
         }
         if zs.iter().any(|z| z.iter().any(|x| !x.is_finite())) {
-            return Err(ModelError::Input("excitation has a non-finite height".into()));
+            return Err(ModelError::Input(
+                "excitation has a non-finite height".into(),
+            ));
         }
         let intervals = n - 1;
         let size = fft_size(intervals);
         // Slope changes per unit speed; c_k = V·Δθ_k.
         let dtheta: Vec<Vec<f64>> = zs.iter().map(|z| kink_rates(z, dx_m, 1.0)).collect();
-        let kernels: Vec<Arc<Kernel>> = speeds_mps.iter().map(|&v| self.kernel(dx_m, v, size)).collect();
+        let kernels: Vec<Arc<Kernel>> = speeds_mps
+            .iter()
+            .map(|&v| self.kernel(dx_m, v, size))
+            .collect();
         let longest = kernels.iter().map(|k| k.tau).fold(0.0, f64::max) * (intervals + 1) as f64;
         let ramp = self.ramp(longest);
         BUFFERS.with(|cell| {
@@ -292,7 +310,11 @@ impl Engine {
                 let stride = intervals + 1;
                 let per: Vec<ForceSummary> = (0..zs.len())
                     .map(|e| {
-                        let (val, der) = if e == 0 { (&b.val_a, &b.der_a) } else { (&b.val_b, &b.der_b) };
+                        let (val, der) = if e == 0 {
+                            (&b.val_a, &b.der_a)
+                        } else {
+                            (&b.val_b, &b.der_b)
+                        };
                         extremes(kernel, &ramp, &dtheta[e], v, val, der, stride, intervals)
                     })
                     .collect();
@@ -302,9 +324,16 @@ impl Engine {
         })
     }
 
-    fn check(&self, lens: impl Iterator<Item = usize>, dx_m: f64, v: f64) -> Result<usize, ModelError> {
+    fn check(
+        &self,
+        lens: impl Iterator<Item = usize>,
+        dx_m: f64,
+        v: f64,
+    ) -> Result<usize, ModelError> {
         if !(dx_m.is_finite() && dx_m > 0.0) {
-            return Err(ModelError::Input(format!("sample spacing {dx_m} m must be positive")));
+            return Err(ModelError::Input(format!(
+                "sample spacing {dx_m} m must be positive"
+            )));
         }
         if !(v.is_finite() && v > 0.0) {
             return Err(ModelError::Input(format!("speed {v} m/s must be positive")));
@@ -312,7 +341,9 @@ impl Engine {
         let mut n = None;
         for l in lens {
             if l < 2 {
-                return Err(ModelError::Input("an excitation needs at least 2 samples".into()));
+                return Err(ModelError::Input(
+                    "an excitation needs at least 2 samples".into(),
+                ));
             }
             match n {
                 None => n = Some(l),
@@ -410,7 +441,12 @@ thread_local! {
 }
 
 /// Spectrum of one or two slope-change sequences packed as a + i·b (zero-padded).
-fn spectrum_of(kernel: &Kernel, dtheta: &[Vec<f64>], packed: &mut Vec<Complex64>, scratch: &mut Vec<Complex64>) {
+fn spectrum_of(
+    kernel: &Kernel,
+    dtheta: &[Vec<f64>],
+    packed: &mut Vec<Complex64>,
+    scratch: &mut Vec<Complex64>,
+) {
     let zero = Complex64::new(0.0, 0.0);
     packed.clear();
     packed.resize(kernel.size, zero);
@@ -418,7 +454,10 @@ fn spectrum_of(kernel: &Kernel, dtheta: &[Vec<f64>], packed: &mut Vec<Complex64>
         let b = dtheta.get(1).map_or(0.0, |k| k[i]);
         *slot = Complex64::new(dtheta[0][i], b);
     }
-    let len = kernel.fft.get_inplace_scratch_len().max(kernel.ifft.get_inplace_scratch_len());
+    let len = kernel
+        .fft
+        .get_inplace_scratch_len()
+        .max(kernel.ifft.get_inplace_scratch_len());
     if scratch.len() < len {
         scratch.resize(len, zero);
     }
@@ -444,8 +483,14 @@ fn convolve(kernel: &Kernel, v: f64, intervals: usize, count: usize, b: &mut Buf
             for ((w, a), k) in b.work.iter_mut().zip(b.packed.iter()).zip(row) {
                 *w = a * k;
             }
-            kernel.ifft.process_with_scratch(&mut b.work[..], &mut b.scratch[..]);
-            let (ga, gb) = if is_rate { (&mut b.der_a, &mut b.der_b) } else { (&mut b.val_a, &mut b.val_b) };
+            kernel
+                .ifft
+                .process_with_scratch(&mut b.work[..], &mut b.scratch[..]);
+            let (ga, gb) = if is_rate {
+                (&mut b.der_a, &mut b.der_b)
+            } else {
+                (&mut b.val_a, &mut b.val_b)
+            };
             let w = &b.work[..stride];
             for (o, x) in ga[r * stride..(r + 1) * stride].iter_mut().zip(w) {
                 *o = x.re * scale;
@@ -499,16 +544,28 @@ fn extremes(
     let kh = ramp.hertz();
     let point_time = |j: usize, r: usize| (j as f64 + r as f64 / q as f64) * tau;
     // Grid values are exact: start from their extremes.
-    let mut max = Candidate { value: 0.0, t: 0.0, exact: true };
+    let mut max = Candidate {
+        value: 0.0,
+        t: 0.0,
+        exact: true,
+    };
     let mut min = max;
     for r in 0..q {
         let outputs = if r == 0 { intervals + 1 } else { intervals };
         for (j, &f) in val[r * stride..r * stride + outputs].iter().enumerate() {
             if f > max.value {
-                max = Candidate { value: f, t: point_time(j, r), exact: true };
+                max = Candidate {
+                    value: f,
+                    t: point_time(j, r),
+                    exact: true,
+                };
             }
             if f < min.value {
-                min = Candidate { value: f, t: point_time(j, r), exact: true };
+                min = Candidate {
+                    value: f,
+                    t: point_time(j, r),
+                    exact: true,
+                };
             }
         }
     }
@@ -517,10 +574,21 @@ fn extremes(
     // lies within (4/27)·h·(|m_a| + |m_b|) of its end values: most pieces are skipped.
     for j in 0..intervals {
         for r in 0..q {
-            let (ia, ib) = (r * stride + j, if r + 1 < q { (r + 1) * stride + j } else { j + 1 });
+            let (ia, ib) = (
+                r * stride + j,
+                if r + 1 < q {
+                    (r + 1) * stride + j
+                } else {
+                    j + 1
+                },
+            );
             let (fa, ma, fb) = (val[ia], der[ia], val[ib]);
             // Left limit at the next kink: remove that kink's own slope jump c·k_H.
-            let mb = if r + 1 < q || j + 1 >= intervals { der[ib] } else { der[ib] - v * dtheta[j + 1] * kh };
+            let mb = if r + 1 < q || j + 1 >= intervals {
+                der[ib]
+            } else {
+                der[ib] - v * dtheta[j + 1] * kh
+            };
             let reach = 0.15 * h * (ma.abs() + mb.abs());
             if fa.max(fb) + reach <= max.value && fa.min(fb) - reach >= min.value {
                 continue;
@@ -533,10 +601,18 @@ fn extremes(
                 let value = fa + u * (a1 + u * (a2 + u * a3));
                 let t = point_time(j, r) + u * h;
                 if value > max.value {
-                    max = Candidate { value, t, exact: false };
+                    max = Candidate {
+                        value,
+                        t,
+                        exact: false,
+                    };
                 }
                 if value < min.value {
-                    min = Candidate { value, t, exact: false };
+                    min = Candidate {
+                        value,
+                        t,
+                        exact: false,
+                    };
                 }
             }
         }
@@ -554,7 +630,11 @@ fn extremes(
             min = grid_min;
         }
     }
-    let time_of_max_abs_s = if max.value.abs() >= min.value.abs() { max.t } else { min.t };
+    let time_of_max_abs_s = if max.value.abs() >= min.value.abs() {
+        max.t
+    } else {
+        min.t
+    };
     ForceSummary {
         max_n: max.value,
         time_of_max_s: max.t,
@@ -592,12 +672,18 @@ fn stationary_points(b0: f64, b1: f64, b2: f64) -> impl Iterator<Item = f64> {
 }
 
 /// |F̃(ω)| for a unit pulse excitation z̃ = 1 (Fig. 3), at the given frequencies (Hz).
-pub fn pulse_force_spectrum(params: &ModelParams, freqs_hz: &[f64]) -> Result<Vec<f64>, ModelError> {
+pub fn pulse_force_spectrum(
+    params: &ModelParams,
+    freqs_hz: &[f64],
+) -> Result<Vec<f64>, ModelError> {
     params.validate()?;
     let tr = Transfer::new(params);
     Ok(freqs_hz
         .iter()
-        .map(|f| tr.force(Complex64::new(1e-3, 2.0 * std::f64::consts::PI * f)).norm())
+        .map(|f| {
+            tr.force(Complex64::new(1e-3, 2.0 * std::f64::consts::PI * f))
+                .norm()
+        })
         .collect())
 }
 
@@ -613,8 +699,10 @@ pub fn low_frequency_peak_hz(params: &ModelParams) -> Result<f64, ModelError> {
         (tr.wheel_receptance(s) + tr.rail_receptance(s) + 1.0 / tr.hertz()).re
     };
     let two_pi = 2.0 * std::f64::consts::PI;
-    let f_wheel = (params.vehicle.primary_stiffness_n_per_m / params.vehicle.wheel_mass_kg).sqrt() / two_pi;
-    let f_cut = (params.track.support_stiffness_n_per_m2 / params.track.rail_mass_kg_per_m).sqrt() / two_pi;
+    let f_wheel =
+        (params.vehicle.primary_stiffness_n_per_m / params.vehicle.wheel_mass_kg).sqrt() / two_pi;
+    let f_cut =
+        (params.track.support_stiffness_n_per_m2 / params.track.rail_mass_kg_per_m).sqrt() / two_pi;
     let (mut a, mut b) = (f_wheel * 1.000_001, f_cut * 0.999_999);
     if !(den(a) < 0.0 && den(b) > 0.0) {
         return Err(ModelError::Input(
@@ -636,7 +724,7 @@ pub fn low_frequency_peak_hz(params: &ModelParams) -> Result<f64, ModelError> {
 mod tests {
     use super::*;
 
-    /// Heights (m) of a ramp: `slope` over `basis_m`, flat before and after, spacing `dx_m`.
+    /// Heights (m) of a ramp: `slope` over `basis_m`, flat after, spacing `dx_m`.
     fn ramp(slope: f64, basis_m: f64, dx_m: f64, total_m: f64) -> Vec<f64> {
         let n = (total_m / dx_m).round() as usize + 1;
         (0..n)
@@ -644,16 +732,111 @@ mod tests {
             .collect()
     }
 
+    fn engine() -> Engine {
+        Engine::new(ModelParams::default()).unwrap()
+    }
+
     #[test]
-    fn p1_of_a_25mm_ramp_is_0_36_v() {
-        let e = Engine::new(ModelParams::default()).unwrap();
-        for kmh in [40.0, 80.0, 140.0, 200.0, 300.0] {
+    fn p1_of_a_25mm_ramp_is_0_36_v_at_0_23_ms() {
+        let e = engine();
+        for kmh in [40.0, 140.0, 300.0] {
             let v = kmh / 3.6;
-            let z = ramp(2e-3, 0.025, 0.005, 0.05);
-            let s = e.force_summary(&z, 0.005, v).unwrap();
-            let p1_kn = s.max_n * 1e-3;
-            eprintln!("{kmh} km/h: P1 = {p1_kn:.4} kN, P1/V = {:.5}, t = {:.4} ms", p1_kn / v, s.time_of_max_s * 1e3);
-            assert!((p1_kn / v / 0.36 - 1.0).abs() < 0.02, "{kmh}: {p1_kn}");
+            let s = e
+                .force_summary(&ramp(2e-3, 0.025, 0.005, 0.05), 0.005, v)
+                .unwrap();
+            assert!(
+                (s.max_n * 1e-3 / v / 0.3627 - 1.0).abs() < 2e-3,
+                "{kmh}: {}",
+                s.max_n
+            );
+            assert!(
+                (s.time_of_max_s - 0.23e-3).abs() < 0.01e-3,
+                "{}",
+                s.time_of_max_s
+            );
         }
+    }
+
+    #[test]
+    fn forces_scale_with_the_profile_and_do_not_depend_on_its_offset() {
+        let e = engine();
+        let z: Vec<f64> = (0..201)
+            .map(|i| 3e-4 * ((i as f64 - 100.0) / 12.0).tanh() + 1e-5 * (i as f64 * 0.7).sin())
+            .collect();
+        let a = e.force_summary(&z, 0.005, 30.0).unwrap();
+        let scaled: Vec<f64> = z.iter().map(|v| -2.5 * v + 1e-3).collect();
+        let b = e.force_summary(&scaled, 0.005, 30.0).unwrap();
+        // Negated and scaled: max and min swap, times stay.
+        assert!((b.max_n + 2.5 * a.min_n).abs() < 1e-9 * a.min_n.abs());
+        assert!((b.min_n + 2.5 * a.max_n).abs() < 1e-9 * a.max_n.abs());
+        assert!((b.time_of_max_s - a.time_of_min_s).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_symmetric_weld_gives_equal_forces_both_ways_and_finer_sampling_agrees() {
+        let e = engine();
+        let z: Vec<f64> = (0..201)
+            .map(|i| -4e-4 * (-((i as f64 - 100.0) / 15.0).powi(2)).exp())
+            .collect();
+        let rev: Vec<f64> = z.iter().rev().copied().collect();
+        let (f, r) = e.force_summary_pair(&z, &rev, 0.005, 38.9).unwrap();
+        assert!((f.max_n - r.max_n).abs() < 1e-9 * f.max_n.abs());
+        // The same smooth shape sampled at 1 mm: the piecewise-linear excitation converges.
+        let fine: Vec<f64> = (0..1001)
+            .map(|i| -4e-4 * (-((i as f64 / 5.0 - 100.0) / 15.0).powi(2)).exp())
+            .collect();
+        let g = e.force_summary(&fine, 0.001, 38.9).unwrap();
+        assert!(
+            (g.max_n / f.max_n - 1.0).abs() < 0.01,
+            "{} vs {}",
+            g.max_n,
+            f.max_n
+        );
+    }
+
+    #[test]
+    fn stationary_points_solve_the_quadratic_inside_the_unit_interval() {
+        let r: Vec<f64> = stationary_points(-0.25, 0.0, 1.0).collect();
+        assert_eq!(r, vec![0.5]);
+        let mut r: Vec<f64> = stationary_points(0.06, -0.5, 1.0).collect();
+        r.sort_by(f64::total_cmp);
+        assert!((r[0] - 0.2).abs() < 1e-12 && (r[1] - 0.3).abs() < 1e-12);
+        assert_eq!(stationary_points(1.0, 1.0, 1.0).count(), 0);
+        assert_eq!(
+            stationary_points(-0.5, 1.0, 0.0).collect::<Vec<_>>(),
+            vec![0.5]
+        );
+        assert_eq!(stationary_points(0.0, 0.0, 0.0).count(), 0);
+    }
+
+    #[test]
+    fn bad_excitations_are_errors_not_panics() {
+        let e = engine();
+        assert!(e.force_summary(&[0.0], 0.005, 30.0).is_err());
+        assert!(e.force_summary(&[0.0, f64::NAN, 0.0], 0.005, 30.0).is_err());
+        assert!(e.force_summary(&[0.0; 20], 0.0, 30.0).is_err());
+        assert!(e.force_summary(&[0.0; 20], 0.005, -1.0).is_err());
+        assert!(e
+            .force_summary_pair(&[0.0; 20], &[0.0; 21], 0.005, 30.0)
+            .is_err());
+        assert!(e
+            .time_history(&[0.0; 20], 0.005, f64::INFINITY, 10)
+            .is_err());
+        assert!("sideways".parse::<Direction>().is_err());
+        assert_eq!("reverse".parse::<Direction>().unwrap(), Direction::Reverse);
+        let mut p = ModelParams::default();
+        p.vehicle.wheel_mass_kg = -1.0;
+        assert!(Engine::new(p).is_err());
+    }
+
+    #[test]
+    fn long_overpasses_extend_the_tables() {
+        let e = engine();
+        // 5 m at 10 km/h: 1.8 s, beyond the tables built up front.
+        let z: Vec<f64> = (0..1001)
+            .map(|i| 1e-4 * ((i as f64) * 0.05).sin())
+            .collect();
+        let s = e.force_summary(&z, 0.005, 10.0 / 3.6).unwrap();
+        assert!(s.max_n.is_finite() && s.max_n > 0.0);
     }
 }

@@ -84,12 +84,7 @@ impl RampResponse {
             rail.push(cd[j].im * c);
         }
         // Causal functions that start smoothly (like t^2.5, t^1.5, t^4): exactly zero at t = 0.
-        for t in [
-            &mut force_rem,
-            &mut force_rate_rem,
-            &mut wheel,
-            &mut rail,
-        ] {
+        for t in [&mut force_rem, &mut force_rate_rem, &mut wheel, &mut rail] {
             t[0] = 0.0;
         }
         Self {
@@ -201,7 +196,10 @@ mod tests {
         let b = RampResponse::compute(&tr, 0.2);
         for &t in &[1e-4, 2.3e-4, 1e-3, 1e-2, 0.04] {
             let (fa, fb) = (a.force(t), b.force(t));
-            assert!((fa - fb).abs() < 1e-6 * fa.abs().max(1e3), "t={t}: {fa} vs {fb}");
+            assert!(
+                (fa - fb).abs() < 1e-6 * fa.abs().max(1e3),
+                "t={t}: {fa} vs {fb}"
+            );
             let (ra, rb) = (a.force_rate(t), b.force_rate(t));
             assert!((ra - rb).abs() < 1e-5 * tr.hertz(), "t={t}: {ra} vs {rb}");
         }

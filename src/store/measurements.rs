@@ -75,7 +75,8 @@ pub struct MeasurementMeta {
     pub created_at: String,
 }
 
-const META_COLUMNS: &str = "measurement_id, section_id, weld_id, measured_at, position_km, rail_side, \
+const META_COLUMNS: &str =
+    "measurement_id, section_id, weld_id, measured_at, position_km, rail_side, \
     sample_interval_mm, x0_mm, samples, max_abs_inclination_mrad, max_abs_inclination_25mm_mrad, \
     line_speed_kmh, line_speed_qi, computed_at, created_at";
 
@@ -245,10 +246,11 @@ pub async fn ids_of_section(
     conn: &mut SqliteConnection,
     section_id: &str,
 ) -> Result<Vec<String>, StoreError> {
-    let rows: Vec<(String,)> =
-        sqlx::query_as("SELECT measurement_id FROM measurements WHERE section_id = ? ORDER BY rowid")
-            .bind(section_id)
-            .fetch_all(&mut *conn)
-            .await?;
+    let rows: Vec<(String,)> = sqlx::query_as(
+        "SELECT measurement_id FROM measurements WHERE section_id = ? ORDER BY rowid",
+    )
+    .bind(section_id)
+    .fetch_all(&mut *conn)
+    .await?;
     Ok(rows.into_iter().map(|(id,)| id).collect())
 }

@@ -87,8 +87,7 @@ pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population,
         "SELECT l.mid, l.inc, l.computed, r.speed_kmh, r.direction = 'forward' AS fwd, r.max_abs_force_kn
          FROM latest l LEFT JOIN results r ON r.measurement_id = l.measurement_id",
     );
-    let all = qb.build().fetch_all(pool).await?;
-    let mut rows = futures_util::stream::iter(all.into_iter().map(Ok::<_, sqlx::Error>));
+    let mut rows = qb.build().fetch(pool);
     let mut inc: Vec<f64> = Vec::new();
     let mut index: HashMap<i64, usize> = HashMap::new();
     let mut pending = 0usize;
@@ -114,9 +113,20 @@ pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population,
             records.push((i, speed, fwd, force));
         }
     }
+    drop(rows);
+    // Weld order by rowid, so the same population always sums in the same order (answers are
+    // then reproducible to the last bit, whatever order SQLite returned the rows in).
+    let mut order: Vec<(i64, usize)> = index.into_iter().collect();
+    order.sort_unstable();
+    let mut new_index = vec![0usize; inc.len()];
+    for (pos, (_, old)) in order.iter().enumerate() {
+        new_index[*old] = pos;
+    }
+    let inc: Vec<f64> = order.iter().map(|(_, old)| inc[*old]).collect();
     let n = inc.len();
     let mut cols: HashMap<u64, SpeedColumn> = HashMap::new();
     for (i, speed, fwd, force) in records {
+        let i = new_index[i];
         let c = cols.entry(speed.to_bits()).or_insert_with(|| SpeedColumn {
             speed_kmh: speed,
             forward_kn: vec![None; n],

@@ -123,11 +123,12 @@ pub async fn get<'e, E: Executor<'e, Database = Sqlite>>(
     db: E,
     section_id: &str,
 ) -> Result<Option<Section>, StoreError> {
-    let row: Option<SectionRow> =
-        sqlx::query_as(&format!("SELECT {COLUMNS} FROM sections WHERE section_id = ?"))
-            .bind(section_id)
-            .fetch_optional(db)
-            .await?;
+    let row: Option<SectionRow> = sqlx::query_as(&format!(
+        "SELECT {COLUMNS} FROM sections WHERE section_id = ?"
+    ))
+    .bind(section_id)
+    .fetch_optional(db)
+    .await?;
     row.map(Section::try_from).transpose()
 }
 

@@ -170,11 +170,12 @@ pub async fn list(pool: &SqlitePool) -> Result<Vec<TokenInfo>, StoreError> {
 
 /// Revokes a token; `false` when no unrevoked token has that id.
 pub async fn revoke(pool: &SqlitePool, token_id: &str) -> Result<bool, StoreError> {
-    let r = sqlx::query("UPDATE tokens SET revoked_at = ? WHERE token_id = ? AND revoked_at IS NULL")
-        .bind(now_text())
-        .bind(token_id)
-        .execute(pool)
-        .await?;
+    let r =
+        sqlx::query("UPDATE tokens SET revoked_at = ? WHERE token_id = ? AND revoked_at IS NULL")
+            .bind(now_text())
+            .bind(token_id)
+            .execute(pool)
+            .await?;
     Ok(r.rows_affected() == 1)
 }
 

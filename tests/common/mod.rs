@@ -108,7 +108,9 @@ impl Spec {
             return if body.is_empty() {
                 Ok(())
             } else {
-                Err(format!("{method} {t} {status}: body present but no content documented"))
+                Err(format!(
+                    "{method} {t} {status}: body present but no content documented"
+                ))
             };
         };
         let ct = content_type
@@ -191,19 +193,31 @@ impl Spec {
         }
         if let Some(st) = v.as_str() {
             let len = st.chars().count() as u64;
-            if s.get("minLength").and_then(Value::as_u64).is_some_and(|m| len < m) {
+            if s.get("minLength")
+                .and_then(Value::as_u64)
+                .is_some_and(|m| len < m)
+            {
                 return Err(format!("{at}: string shorter than minLength"));
             }
-            if s.get("maxLength").and_then(Value::as_u64).is_some_and(|m| len > m) {
+            if s.get("maxLength")
+                .and_then(Value::as_u64)
+                .is_some_and(|m| len > m)
+            {
                 return Err(format!("{at}: string longer than maxLength"));
             }
         }
         if let Some(a) = v.as_array() {
             let n = a.len() as u64;
-            if s.get("minItems").and_then(Value::as_u64).is_some_and(|m| n < m) {
+            if s.get("minItems")
+                .and_then(Value::as_u64)
+                .is_some_and(|m| n < m)
+            {
                 return Err(format!("{at}: fewer than minItems"));
             }
-            if s.get("maxItems").and_then(Value::as_u64).is_some_and(|m| n > m) {
+            if s.get("maxItems")
+                .and_then(Value::as_u64)
+                .is_some_and(|m| n > m)
+            {
                 return Err(format!("{at}: more than maxItems"));
             }
             if let Some(items) = s.get("items") {
@@ -243,7 +257,10 @@ impl Spec {
         }
         for key in ["anyOf", "oneOf"] {
             if let Some(any) = s.get(key).and_then(Value::as_array) {
-                let n = any.iter().filter(|sub| self.validate(sub, v, at).is_ok()).count();
+                let n = any
+                    .iter()
+                    .filter(|sub| self.validate(sub, v, at).is_ok())
+                    .count();
                 if n == 0 || (key == "oneOf" && n > 1) {
                     return Err(format!("{at}: {key} matched {n} schemas"));
                 }
@@ -320,7 +337,8 @@ fn parse_response(buf: &[u8]) -> Option<RawResponse> {
         let mut rest = raw;
         loop {
             let nl = rest.windows(2).position(|w| w == b"\r\n")?;
-            let size = usize::from_str_radix(std::str::from_utf8(&rest[..nl]).ok()?.trim(), 16).ok()?;
+            let size =
+                usize::from_str_radix(std::str::from_utf8(&rest[..nl]).ok()?.trim(), 16).ok()?;
             rest = &rest[nl + 2..];
             if size == 0 {
                 break;
