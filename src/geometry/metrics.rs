@@ -19,7 +19,7 @@ pub enum GeometryError {
 
 /// Checks a running-average width: odd (so the filter stays centred), 1 (none) to 51.
 pub fn check_smoothing(points: usize) -> Result<(), GeometryError> {
-    if points == 0 || points > 51 || points % 2 == 0 {
+    if points == 0 || points > 51 || points.is_multiple_of(2) {
         return Err(GeometryError::Smoothing(points));
     }
     Ok(())
