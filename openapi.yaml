@@ -368,6 +368,8 @@ paths:
       responses:
         '200':
           description: The statistics.
+          headers:
+            x-statistics-cache: {description: '`hit` (served from the cache) or `miss` (computed).', schema: {type: string, enum: [hit, miss]}}
           content:
             application/json:
               schema: {$ref: '#/components/schemas/Statistics'}
@@ -388,6 +390,8 @@ paths:
       responses:
         '200':
           description: The statistics.
+          headers:
+            x-statistics-cache: {description: '`hit` (served from the cache) or `miss` (computed).', schema: {type: string, enum: [hit, miss]}}
           content:
             application/json:
               schema: {$ref: '#/components/schemas/Statistics'}

@@ -55,6 +55,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let uri = format!("/api/v1/sections/{SECTION}/statistics");
     let (mut load, mut pure, mut cold, mut warm, mut fprint) =
         (vec![], vec![], vec![], vec![], vec![]);
+    let mut load_rows = vec![];
     let mut body_bytes = 0usize;
     let mut gamma = None;
     let get = |app: axum::Router| {
@@ -86,8 +87,15 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         population::fingerprint(&state.db, &filter).await?;
         fprint.push(ms(t));
         let t = Instant::now();
-        let pop = population::load(&state.db, &filter).await?;
+        let pop =
+            population::load_with_speeds(&state.db, &filter, &state.config.speeds_kmh).await?;
         load.push(ms(t));
+        if load_rows.len() < 3 {
+            let t = Instant::now();
+            let rows = population::load(&state.db, &filter).await?;
+            load_rows.push(ms(t));
+            assert_eq!(rows.input, pop.input, "both load paths must agree");
+        }
         let t = Instant::now();
         let s = state
             .compute
@@ -107,6 +115,25 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         assert_eq!((c.as_str(), n2), ("hit", n));
         body_bytes = n;
     }
+    // The forecast with the network's own γ (its SQL aggregate over every result, then cached).
+    let (mut fc_cold, mut fc_warm) = (vec![], vec![]);
+    let fc_uri = "/api/v1/forecast?mean_inclination_mrad=3.75&sd_inclination_mrad=2.7&welds=100000";
+    let mut forecast_gamma_source = String::new();
+    for i in 0..3 {
+        let t = Instant::now();
+        let req = axum::http::Request::get(fc_uri)
+            .header("authorization", format!("Bearer {token}"))
+            .body(axum::body::Body::empty())?;
+        let resp = app.clone().oneshot(req).await?;
+        let body = resp.into_body().collect().await?.to_bytes();
+        if i == 0 {
+            fc_cold.push(ms(t));
+            let v: serde_json::Value = serde_json::from_slice(&body)?;
+            forecast_gamma_source = v["gamma_source"].as_str().unwrap_or("").to_string();
+        } else {
+            fc_warm.push(ms(t));
+        }
+    }
     let stat = |v: &Vec<f64>| serde_json::json!({"median": median(v.clone()), "min": v.iter().copied().fold(f64::INFINITY, f64::min)});
     let report = serde_json::json!({
         "bench": "statistics",
@@ -117,9 +144,13 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         "fill_s": fill_s,
         "pure_compute_ms": stat(&pure),
         "sql_load_ms": stat(&load),
+        "sql_load_one_row_per_result_ms": stat(&load_rows),
         "fingerprint_ms": stat(&fprint),
         "endpoint_uncached_ms": stat(&cold),
         "endpoint_cached_ms": stat(&warm),
+        "forecast_first_ms": stat(&fc_cold),
+        "forecast_cached_gamma_ms": stat(&fc_warm),
+        "forecast_gamma_source": forecast_gamma_source,
         "response_bytes": body_bytes,
         "pooled_gamma_kn_per_mps_mrad": gamma,
         "goal_ms": 200.0,

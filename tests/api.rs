@@ -1259,6 +1259,25 @@ async fn expired_leases_are_taken_again_and_results_written_once() {
             .await,
         4
     );
+    // Graceful release gives claimed tasks back without counting the attempt.
+    workers.shutdown(Duration::from_secs(10)).await;
+    let r = app.upload("S1", &json_batch("g", 3, 6)).await;
+    let job = r.json()["job_id"].as_str().unwrap().to_string();
+    let held = weldforce::jobs::queue::claim(&app.state.db, "leaving-0", 3, 600)
+        .await
+        .unwrap();
+    assert_eq!(held.len(), 3);
+    let released = weldforce::jobs::queue::release(&app.state.db, "leaving-")
+        .await
+        .unwrap();
+    assert_eq!(released, 3);
+    assert_eq!(
+        app.count("SELECT COUNT(*) FROM tasks WHERE status = 'queued' AND attempts = 0 AND lease_owner IS NULL")
+            .await,
+        3
+    );
+    let workers = weldforce::jobs::start_workers(&app.state);
+    assert_eq!(app.wait_job(&job).await["done"], 3);
     workers.shutdown(Duration::from_secs(10)).await;
 }
 
@@ -1434,5 +1453,73 @@ async fn real_tcp_socket_round_trip() {
     assert_eq!(r.header("content-type"), Some("application/problem+json"));
     let _ = stop_tx.send(());
     server.await.unwrap().unwrap();
+    workers.shutdown(Duration::from_secs(10)).await;
+}
+
+#[tokio::test]
+async fn a_stale_computation_does_not_overwrite_a_newer_one() {
+    let app = App::new().await;
+    app.section("S1", 100.0).await;
+    let batch = json_batch("m", 1, 21);
+    let r = app.upload("S1", &batch).await;
+    let ingest_job = r.json()["job_id"].as_str().unwrap().to_string();
+    // A slow worker takes the task and computes with the old parameters...
+    let claimed = weldforce::jobs::queue::claim(&app.state.db, "slow", 1, 600)
+        .await
+        .unwrap();
+    assert_eq!(claimed.len(), 1);
+    let heights: Vec<f64> =
+        serde_json::from_value(batch["measurements"][0]["heights_mm"].clone()).unwrap();
+    let profile = weldforce::geometry::Profile::from_heights(5.0, heights).unwrap();
+    let engine = weldforce::model::Engine::new(weldforce::model::ModelParams::default()).unwrap();
+    let speeds = app.state.config.speeds_for(100.0);
+    let stale = weldforce::store::results::Computed {
+        measurement_id: "m-0".into(),
+        line_speed_kmh: 100.0,
+        analysis: engine
+            .analyze(&profile, &Default::default(), &speeds)
+            .unwrap(),
+    };
+    // ...while the parameters change and the re-computation finishes first.
+    let r = app
+        .json(
+            "PATCH",
+            "/api/v1/sections/S1",
+            Some(&app.admin),
+            &json!({"vehicle": {"wheel_mass_kg": 1400}}),
+        )
+        .await;
+    let recompute = r.json()["recompute_job_id"].as_str().unwrap().to_string();
+    let workers = weldforce::jobs::start_workers(&app.state);
+    app.wait_job(&recompute).await;
+    let fresh = app
+        .get("/api/v1/measurements/m-0", Some(&app.read))
+        .await
+        .json()["results"]
+        .clone();
+    let outcome = weldforce::jobs::queue::Outcome::Done(stale.clone());
+    let written =
+        weldforce::jobs::queue::finish(&app.state.db, "slow", &[(claimed[0].clone(), outcome)], 3)
+            .await
+            .unwrap();
+    assert_eq!(written, 0, "the stale results are not written");
+    let after = app
+        .get("/api/v1/measurements/m-0", Some(&app.read))
+        .await
+        .json()["results"]
+        .clone();
+    assert_eq!(after, fresh);
+    assert_ne!(
+        after[0]["max_abs_force_kn"].as_f64(),
+        Some(stale.analysis.results[0].max_abs_force_kn)
+    );
+    let j = app
+        .get(&format!("/api/v1/jobs/{ingest_job}"), Some(&app.read))
+        .await
+        .json();
+    assert_eq!(
+        (j["status"].as_str(), j["done"].as_i64()),
+        (Some("succeeded"), Some(1))
+    );
     workers.shutdown(Duration::from_secs(10)).await;
 }

@@ -746,3 +746,131 @@ fn pages_in_headless_chromium() {
     }
     eprintln!("screenshots in {}", shots.display());
 }
+
+// ---------------------------------------------------------------------------------------------
+// In-process: an empty database, a section without results, a measurement not computed yet
+
+async fn call(
+    app: &axum::Router,
+    method: &str,
+    path: &str,
+    token: Option<&str>,
+    body: Option<serde_json::Value>,
+) -> (u16, String) {
+    use tower::ServiceExt;
+    let mut req = axum::http::Request::builder().method(method).uri(path);
+    if let Some(t) = token {
+        req = req.header("authorization", format!("Bearer {t}"));
+    }
+    let body = match body {
+        Some(v) => {
+            req = req.header("content-type", "application/json");
+            axum::body::Body::from(serde_json::to_vec(&v).expect("json"))
+        }
+        None => axum::body::Body::empty(),
+    };
+    let resp = app
+        .clone()
+        .oneshot(req.body(body).expect("request"))
+        .await
+        .expect("answer");
+    let status = resp.status().as_u16();
+    let bytes = axum::body::to_bytes(resp.into_body(), 64 << 20)
+        .await
+        .expect("body");
+    (status, String::from_utf8_lossy(&bytes).into_owned())
+}
+
+#[tokio::test]
+async fn pages_before_any_result_and_with_public_read() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let state = weldforce::api::test_state_with(&dir.path().join("e.db"), |c| c.public_read = true)
+        .await
+        .expect("state");
+    let admin = weldforce::api::create_token(&state, weldforce::store::tokens::Scope::Admin)
+        .await
+        .expect("token");
+    let app = weldforce::api::router(state);
+
+    // Empty database, public reads: the overview says so, no token needed, no sign-out button.
+    let (s, html) = call(&app, "GET", "/dashboard", None, None).await;
+    assert_eq!(s, 200, "{html}");
+    assert!(html.contains("No sections yet") && !html.contains("Sign out"));
+    let (s, csv) = call(&app, "GET", "/api/v1/export/welds.csv", None, None).await;
+    assert_eq!((s, csv.lines().count()), (200, 1), "header only");
+
+    // A section without measurements: charts say "no data", no 500.
+    let sec = serde_json::json!({"section_id": "s1", "name": "Empty <line>", "line_speed_kmh": 160, "rail": "60E1"});
+    let (s, b) = call(&app, "POST", "/api/v1/sections", Some(&admin), Some(sec)).await;
+    assert_eq!(s, 201, "{b}");
+    let (s, html) = call(&app, "GET", "/dashboard/sections/s1", None, None).await;
+    assert_eq!(s, 200, "{html}");
+    assert!(html.contains("Empty &lt;line&gt;"), "names are escaped");
+    assert!(html.contains("no data"));
+
+    // One measurement, no workers running: the weld page computes its history on demand.
+    let p = weldforce::synth::profiles(3, 1).remove(0);
+    let batch = serde_json::json!({"measurements": [{
+        "measurement_id": "m-1", "weld_id": "w/1 ä", "measured_at": "2025-01-02T03:04:05Z",
+        "position_km": 1.5, "rail_side": "left", "sample_interval_mm": 5.0, "heights_mm": p.z_mm}]});
+    let (s, b) = call(
+        &app,
+        "POST",
+        "/api/v1/sections/s1/measurements",
+        Some(&admin),
+        Some(batch),
+    )
+    .await;
+    assert_eq!(s, 202, "{b}");
+    let (s, html) = call(
+        &app,
+        "GET",
+        "/dashboard/sections/s1/welds/w%2F1%20%C3%A4",
+        None,
+        None,
+    )
+    .await;
+    assert_eq!(s, 200, "{html}");
+    assert!(html.contains("still being computed") && html.contains("Not computed yet"));
+    let c = charts(&html);
+    assert_eq!(c.len(), 3, "{c:?}");
+    assert!(
+        c.iter().all(|(_, ok)| *ok),
+        "geometry and history drawn: {c:?}"
+    );
+    let (s, html) = call(&app, "GET", "/dashboard/sections/s1", None, None).await;
+    assert_eq!(s, 200);
+    assert!(
+        html.contains("queued"),
+        "the maintenance list shows the queued weld"
+    );
+    // The export lists it with empty force fields.
+    let (s, json) = call(&app, "GET", "/api/v1/export/welds.json", None, None).await;
+    assert_eq!(s, 200);
+    let v: serde_json::Value = serde_json::from_str(&json).expect("json");
+    assert_eq!(v.as_array().map(|a| a.len()), Some(1));
+    assert!(v[0]["speed_kmh"].is_null() && v[0]["computed_at"].is_null());
+    assert_eq!(v[0]["weld_id"], "w/1 ä");
+    // The root redirects to the dashboard.
+    let (s, _) = call(&app, "GET", "/", None, None).await;
+    assert_eq!(s, 303);
+    // A stale cookie (revoked or unknown token) leads to the sign-in form and is cleared, so
+    // that public reads work again instead of looping.
+    use tower::ServiceExt;
+    let req = axum::http::Request::builder()
+        .uri("/dashboard")
+        .header("cookie", "weldforce_token=wf_00ff_00ff")
+        .body(axum::body::Body::empty())
+        .expect("request");
+    let r = app.clone().oneshot(req).await.expect("answer");
+    assert_eq!(r.status().as_u16(), 303);
+    let set = r
+        .headers()
+        .get("set-cookie")
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("");
+    assert!(
+        set.starts_with("weldforce_token=;") && set.contains("Max-Age=0"),
+        "{set}"
+    );
+}

@@ -212,7 +212,7 @@ pub async fn compute_statistics(
     state: &AppState,
     filter: &PopulationFilter,
 ) -> Result<StatisticsResponse, AppError> {
-    let pop = population::load(&state.db, filter).await?;
+    let pop = population::load_with_speeds(&state.db, filter, &state.config.speeds_kmh).await?;
     let input = pop.input;
     let statistics = state
         .compute
@@ -319,6 +319,29 @@ pub async fn statistics(
     answer(&state, filter).await
 }
 
+type GammaCache = HashMap<std::path::PathBuf, (String, (usize, Option<f64>))>;
+
+/// The network's pooled γ, cached per database file under the network's fingerprint (the
+/// query joins every result of the network).
+async fn cached_network_gamma(state: &AppState) -> Result<(usize, Option<f64>), AppError> {
+    static CACHE: OnceLock<Mutex<GammaCache>> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    let fp = population::fingerprint(&state.db, &PopulationFilter::default()).await?;
+    let key = state.config.database.clone();
+    if let Some((f, v)) = cache.lock().unwrap_or_else(|p| p.into_inner()).get(&key) {
+        if *f == fp {
+            return Ok(*v);
+        }
+    }
+    let v = population::network_gamma(&state.db).await?;
+    let mut c = cache.lock().unwrap_or_else(|p| p.into_inner());
+    if c.len() >= CACHE_LIMIT {
+        c.clear();
+    }
+    c.insert(key, (fp, v));
+    Ok(v)
+}
+
 /// `GET /api/v1/forecast?mean_inclination_mrad=&sd_inclination_mrad=|cov_inclination=
 /// &speeds_kmh=&threshold_kn=&welds=&gamma=`.
 pub async fn forecast_handler(
@@ -385,7 +408,7 @@ pub async fn forecast_handler(
     };
     let requested_gamma = num("gamma")?;
     // The network's own γ is looked up even when one is given, to report its size.
-    let (network_welds, network_gamma) = population::network_gamma(&state.db).await?;
+    let (network_welds, network_gamma) = cached_network_gamma(&state).await?;
     let (gamma, gamma_source) = match (requested_gamma, network_gamma) {
         (Some(g), _) => (g, GammaSource::Request),
         (None, Some(g)) if network_welds >= MIN_WELDS_FOR_NETWORK_GAMMA => {

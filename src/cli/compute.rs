@@ -255,7 +255,7 @@ impl Progress {
         }
         // Redraw about 200 times over the run, and at the end.
         let step = (self.total / 200).max(1);
-        if done % step != 0 && done != self.total {
+        if !done.is_multiple_of(step) && done != self.total {
             return;
         }
         let width = 40;

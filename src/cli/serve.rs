@@ -41,11 +41,11 @@ pub struct ServeArgs {
     /// QI limit table: admissible 25 mm inclination per speed, `SPEED_KMH:MRAD,...`.
     #[arg(
         long,
-        env = "WELDFORCE_QI_TABLE",
+        env = "WELDFORCE_QI_LIMITS",
         default_value = "40:3.2,300:1.0",
         value_name = "TABLE"
     )]
-    pub qi_table: String,
+    pub qi_limits: String,
     /// Width of the contact-patch running average (odd, 1–51).
     #[arg(
         long,
@@ -125,8 +125,8 @@ impl ServeArgs {
             .map_err(|_| CliError::Usage(format!("--listen '{}' is not ADDR:PORT", self.listen)))?;
         let speeds_kmh = parse_speeds(&self.speeds_kmh)
             .map_err(|e| CliError::Usage(format!("--speeds-kmh: {e}")))?;
-        let qi_table = QiTable::parse(&self.qi_table)
-            .map_err(|e| CliError::Usage(format!("--qi-table: {e}")))?;
+        let qi_table = QiTable::parse(&self.qi_limits)
+            .map_err(|e| CliError::Usage(format!("--qi-limits: {e}")))?;
         check_smoothing(self.smoothing_points)
             .map_err(|e| CliError::Usage(format!("--smoothing-points: {e}")))?;
         let defaults = ServiceConfig::default();

@@ -51,8 +51,14 @@ pub fn routes() -> Router<AppState> {
 /// Why a page cannot be shown; rendered as an HTML page with the matching status.
 #[derive(Debug)]
 pub(crate) enum PageError {
-    /// No valid read token: go to the sign-in form, then back to `next`.
-    SignIn { next: String },
+    /// No valid read token: go to the sign-in form, then back to `next`; a stale cookie
+    /// (revoked or unknown token) is cleared on the way, so public reads work again.
+    SignIn {
+        /// Where to return after signing in.
+        next: String,
+        /// The request carried a token cookie that did not verify.
+        clear_cookie: bool,
+    },
     /// A token without read scope, or another 4xx from the API layer.
     Denied(StatusCode, String),
     /// The section or weld does not exist.
@@ -85,9 +91,15 @@ impl From<AppError> for PageError {
 impl IntoResponse for PageError {
     fn into_response(self) -> Response {
         let (status, title, text) = match self {
-            PageError::SignIn { next } => {
+            PageError::SignIn { next, clear_cookie } => {
                 let to = format!("{BASE}/sign-in?next={}", html::url_encode(&next));
-                return Redirect::to(&to).into_response();
+                let mut r = Redirect::to(&to).into_response();
+                if clear_cookie {
+                    if let Some(c) = token_cookie("", &HeaderMap::new()) {
+                        r.headers_mut().insert(header::SET_COOKIE, c);
+                    }
+                }
+                return r;
             }
             PageError::Denied(s, m) => (s, "Access denied", m),
             PageError::NotFound(m) => (StatusCode::NOT_FOUND, "Not found", m),
@@ -140,10 +152,12 @@ pub(crate) fn html_response(status: StatusCode, body: String) -> Response {
 pub(crate) fn reader(
     auth: Result<RequireRead, AppError>,
     uri: &OriginalUri,
+    headers: &HeaderMap,
 ) -> Result<bool, PageError> {
     match auth {
         Ok(RequireRead(c)) => Ok(c.token.is_some()),
         Err(AppError::Unauthorized(_)) => Err(PageError::SignIn {
+            clear_cookie: has_token_cookie(headers),
             next: uri
                 .0
                 .path_and_query()
@@ -175,6 +189,16 @@ fn asset(ctype: &'static str, body: &'static str) -> Response {
         HeaderValue::from_static("nosniff"),
     );
     r
+}
+
+/// True when the request carries the token cookie at all.
+fn has_token_cookie(headers: &HeaderMap) -> bool {
+    headers
+        .get_all(header::COOKIE)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(';'))
+        .any(|kv| kv.trim().starts_with(&format!("{TOKEN_COOKIE}=")))
 }
 
 /// A local path to return to after signing in; anything else falls back to the overview.

@@ -18,7 +18,7 @@ use crate::stats::{
 use crate::store;
 use crate::store::welds::{WeldQuery, WeldSort};
 use axum::extract::{OriginalUri, Path, Query, State};
-use axum::http::StatusCode;
+use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;
 use std::fmt::Write as _;
 
@@ -188,9 +188,10 @@ fn progress_notice(p: &queries::Progress) -> String {
 pub(crate) async fn overview(
     State(state): State<AppState>,
     uri: OriginalUri,
+    headers: HeaderMap,
     auth: Result<RequireRead, AppError>,
 ) -> Result<Response, PageError> {
-    let signed_in = reader(auth, &uri)?;
+    let signed_in = reader(auth, &uri, &headers)?;
     let db = &state.db;
     let sections = queries::sections_overview(db).await?;
     let progress = queries::progress(db).await?;
@@ -514,11 +515,12 @@ fn format_prob(p: f64) -> String {
 pub(crate) async fn section(
     State(state): State<AppState>,
     uri: OriginalUri,
+    headers: HeaderMap,
     auth: Result<RequireRead, AppError>,
     Path(section_id): Path<String>,
     q: Pairs,
 ) -> Result<Response, PageError> {
-    let signed_in = reader(auth, &uri)?;
+    let signed_in = reader(auth, &uri, &headers)?;
     bad_query(&q)?;
     let dir = DirChoice::parse(param(&q, "direction"))?;
     let page_no: i64 = match param(&q, "page") {
@@ -1050,11 +1052,12 @@ fn regression_table(st: &PopulationStatistics, dir: DirChoice) -> String {
 pub(crate) async fn weld(
     State(state): State<AppState>,
     uri: OriginalUri,
+    headers: HeaderMap,
     auth: Result<RequireRead, AppError>,
     Path((section_id, weld_id)): Path<(String, String)>,
     q: Pairs,
 ) -> Result<Response, PageError> {
-    let signed_in = reader(auth, &uri)?;
+    let signed_in = reader(auth, &uri, &headers)?;
     bad_query(&q)?;
     let db = &state.db;
     let Some(sec) = store::sections::get(db, &section_id).await? else {
@@ -1367,7 +1370,8 @@ fn force_chart(h: &History, wheel_load_kn: f64) -> String {
         .copied()
         .zip(h.force_kn.iter().copied())
         .collect();
-    let chart = Chart::new(
+    let fmin = h.force_kn.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut chart = Chart::new(
         &format!(
             "Dynamic contact force at {:.0} km/h, {}",
             h.speed_kmh,
@@ -1384,12 +1388,20 @@ fn force_chart(h: &History, wheel_load_kn: f64) -> String {
         mark: Mark::Line,
         points: pts,
         links: vec![],
-    })
-    .hline(-wheel_load_kn, "−Q: contact loss below");
-    figure(
-        &chart.render(),
-        "Dynamic component of the wheel–rail contact force (positive: more compression).",
-    )
+    });
+    let mut caption =
+        "Dynamic component of the wheel–rail contact force (positive: more compression)."
+            .to_string();
+    // The contact-loss line only where the force comes near it, so small forces stay readable.
+    if fmin < -0.5 * wheel_load_kn {
+        chart = chart.hline(-wheel_load_kn, "−Q: contact loss below");
+    } else {
+        let _ = write!(
+            caption,
+            " Contact loss would need F below −Q = −{wheel_load_kn:.1} kN."
+        );
+    }
+    figure(&chart.render(), &caption)
 }
 
 fn displacement_chart(h: &History) -> String {

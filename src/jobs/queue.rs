@@ -209,7 +209,18 @@ pub async fn finish(
                 .await?;
                 if r.rows_affected() == 1 {
                     per_job.entry(task.job_id.clone()).or_default().0 += 1;
-                    computed.push(c);
+                    // A newer task of the same measurement (a re-computation queued after a
+                    // parameter change) owns the results: this one may have read old parameters.
+                    let (newer,): (i64,) = sqlx::query_as(
+                        "SELECT COUNT(*) FROM tasks WHERE measurement_id = ? AND task_id > ?",
+                    )
+                    .bind(&task.measurement_id)
+                    .bind(task.task_id)
+                    .fetch_one(&mut *tx)
+                    .await?;
+                    if newer == 0 {
+                        computed.push(c);
+                    }
                 }
             }
             Outcome::Failed(err) => {

@@ -94,7 +94,7 @@ pub fn fit_mle(values: &[f64], unit: Unit) -> Outcome<LognormalFit> {
     if n < 2 {
         return Outcome::unavailable(format!("a lognormal fit needs at least 2 values (n = {n})"));
     }
-    let non_positive = values.iter().filter(|x| !(**x > 0.0)).count();
+    let non_positive = values.iter().filter(|x| x.is_nan() || **x <= 0.0).count();
     if non_positive > 0 {
         return Outcome::unavailable(format!(
             "a lognormal needs positive values: {non_positive} of {n} are zero or negative"

@@ -287,6 +287,9 @@ fn quantity_stats(
     }
 }
 
+/// One (speed, direction) set for pooling: V in m/s, the inclinations and the forces.
+type SetData = (f64, Vec<f64>, Vec<f64>);
+
 /// Pairs (θ, F) of one direction choice at one speed.
 fn pairs(inc: &[f64], col: &SpeedColumn, dir: Option<RunDirection>) -> (Vec<f64>, Vec<f64>) {
     let mut x = Vec::with_capacity(inc.len());
@@ -335,7 +338,7 @@ fn direction_stats(
 }
 
 /// Pooled γ of one direction choice from the (V, θ, F) sets of every speed and their slopes.
-fn pooled(inputs: &[(f64, Vec<f64>, Vec<f64>)], slopes: &[(f64, f64)]) -> PooledGamma {
+fn pooled(inputs: &[SetData], slopes: &[(f64, f64)]) -> PooledGamma {
     let (mut vt, mut f) = (Vec::new(), Vec::new());
     for (v, x, y) in inputs {
         vt.extend(x.iter().map(|t| v * t));
@@ -398,38 +401,36 @@ pub fn population_statistics(input: &PopulationInput, opt: StatsOptions) -> Popu
     ];
 
     // All (speed, direction) sets and the inclination at once, in parallel.
-    let (inclination, per_speed): (
-        QuantityStats,
-        Vec<Vec<(DirectionStats, f64, Vec<f64>, Vec<f64>)>>,
-    ) = rayon::join(
-        || {
-            let v: Vec<f64> = inc.iter().copied().filter(|v| v.is_finite()).collect();
-            quantity_stats(v, Unit::Mrad, &z, opt)
-        },
-        || {
-            cols.par_iter()
-                .map(|c| {
-                    let v = kmh_to_mps(c.speed_kmh);
-                    DIRS.par_iter()
-                        .map(|d| {
-                            let (x, y) = pairs(inc, c, *d);
-                            let s = direction_stats(x.clone(), y.clone(), v, &z, opt);
-                            (s, v, x, y)
-                        })
-                        .collect()
-                })
-                .collect()
-        },
-    );
+    let (inclination, per_speed): (QuantityStats, Vec<Vec<(DirectionStats, SetData)>>) =
+        rayon::join(
+            || {
+                let v: Vec<f64> = inc.iter().copied().filter(|v| v.is_finite()).collect();
+                quantity_stats(v, Unit::Mrad, &z, opt)
+            },
+            || {
+                cols.par_iter()
+                    .map(|c| {
+                        let v = kmh_to_mps(c.speed_kmh);
+                        DIRS.par_iter()
+                            .map(|d| {
+                                let (x, y) = pairs(inc, c, *d);
+                                let s = direction_stats(x.clone(), y.clone(), v, &z, opt);
+                                (s, (v, x, y))
+                            })
+                            .collect()
+                    })
+                    .collect()
+            },
+        );
 
     let mut speeds = Vec::with_capacity(cols.len());
     // Per direction index: (V, x, y) for pooling, the slope at each speed, and Fig. 18 points.
-    let mut pool_in: [Vec<(f64, Vec<f64>, Vec<f64>)>; 3] = Default::default();
+    let mut pool_in: [Vec<SetData>; 3] = Default::default();
     let mut slopes: [Vec<(f64, f64)>; 3] = Default::default();
     let mut means: [Vec<MeanForcePoint>; 3] = Default::default();
     for (c, mut sets) in cols.iter().zip(per_speed) {
         let speed_mps = kmh_to_mps(c.speed_kmh);
-        for (k, (s, v, x, y)) in sets.iter_mut().enumerate() {
+        for (k, (s, (v, x, y))) in sets.iter_mut().enumerate() {
             if let Some(o) = s.through_origin.as_ref() {
                 slopes[k].push((*v, o.slope));
             }
@@ -444,7 +445,7 @@ pub fn population_statistics(input: &PopulationInput, opt: StatsOptions) -> Popu
             }
             pool_in[k].push((*v, std::mem::take(x), std::mem::take(y)));
         }
-        let mut it = sets.into_iter().map(|(s, ..)| s);
+        let mut it = sets.into_iter().map(|(s, _)| s);
         let (Some(forward), Some(reverse), Some(both)) = (it.next(), it.next(), it.next()) else {
             continue;
         };

@@ -104,7 +104,7 @@ pub fn fit_through_origin(
         Err(e) => return Outcome::Unavailable(e),
     };
     let sxx: f64 = x.iter().map(|a| a * a).sum();
-    if !(sxx > 0.0) {
+    if sxx.is_nan() || sxx <= 0.0 {
         return Outcome::unavailable("all x values are zero: no line through the origin");
     }
     let sxy: f64 = x.iter().zip(y).map(|(a, b)| a * b).sum();
@@ -146,7 +146,7 @@ pub fn fit_ols(
         Err(e) => return Outcome::Unavailable(e),
     };
     let (mx, sxx) = sum_sq_dev(x);
-    if !(sxx > 0.0) {
+    if sxx.is_nan() || sxx <= 0.0 {
         return Outcome::unavailable(
             "all x values are equal: the least-squares slope is undefined",
         );

@@ -139,7 +139,7 @@ pub fn encode_heights(z_mm: &[f64]) -> Vec<u8> {
 
 /// Decodes the stored heights BLOB.
 pub fn decode_heights(blob: &[u8]) -> Result<Vec<f64>, StoreError> {
-    if blob.len() % 8 != 0 {
+    if !blob.len().is_multiple_of(8) {
         return Err(StoreError::Corrupt(format!(
             "heights blob of {} bytes is not a multiple of 8",
             blob.len()

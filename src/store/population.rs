@@ -26,6 +26,8 @@ pub struct Population {
     pub input: PopulationInput,
     /// Latest measurements whose results are not written yet (queued or failed).
     pub pending: usize,
+    /// True when loaded one row per weld (pivoted by speed), false when one row per result.
+    pub pivoted: bool,
 }
 
 /// Pushes `WHERE ...` of the filter on `measurements` (aliased `m`).
@@ -51,9 +53,14 @@ fn push_filter(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
 /// `latest(mid, measurement_id, inc, computed)`: the one with the largest `measured_at`, ties
 /// broken by the largest `measurement_id` (the order of the weld list). `NOT EXISTS` on the
 /// (section_id, weld_id, measured_at) index is faster here than a window function.
-fn push_latest_cte(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
+fn push_latest_cte(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter, materialized: bool) {
+    qb.push(if materialized {
+        "WITH latest AS MATERIALIZED ("
+    } else {
+        "WITH latest AS ("
+    });
     qb.push(
-        "WITH latest AS (
+        "
             SELECT m.rowid AS mid, m.measurement_id, m.max_abs_inclination_mrad AS inc,
                    m.computed_at IS NOT NULL AS computed
             FROM measurements m",
@@ -82,7 +89,7 @@ pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population,
     // Unordered (sorting a million result rows costs more than mapping them): each weld gets
     // the next index at its first row.
     let mut qb = QueryBuilder::<Sqlite>::new("");
-    push_latest_cte(&mut qb, f);
+    push_latest_cte(&mut qb, f, false);
     qb.push(
         "SELECT l.mid, l.inc, l.computed, r.speed_kmh, r.direction = 'forward' AS fwd, r.max_abs_force_kn
          FROM latest l LEFT JOIN results r ON r.measurement_id = l.measurement_id",
@@ -146,6 +153,118 @@ pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population,
             speeds,
         },
         pending,
+        pivoted: false,
+    })
+}
+
+/// Most distinct speeds for which [`load_with_speeds`] pivots in SQL.
+const MAX_PIVOT_SPEEDS: usize = 12;
+
+/// Like [`load`], faster when the stored results are at known speeds: `expected_speeds_kmh`
+/// (the service's configured set) plus the line speeds of the filtered sections. SQLite then
+/// returns one row per weld with one column per speed and direction (primary-key lookups)
+/// instead of one row per result — a tenth of the rows to decode. If any weld has a result at
+/// another speed (the configuration changed since it was computed), it falls back to [`load`],
+/// so the answer is always the same.
+pub async fn load_with_speeds(
+    pool: &SqlitePool,
+    f: &PopulationFilter,
+    expected_speeds_kmh: &[f64],
+) -> Result<Population, StoreError> {
+    let mut qb = QueryBuilder::<Sqlite>::new("SELECT DISTINCT line_speed_kmh FROM sections");
+    if !f.section_ids.is_empty() {
+        qb.push(" WHERE section_id IN (");
+        let mut sep = qb.separated(", ");
+        for s in &f.section_ids {
+            sep.push_bind(s.clone());
+        }
+        qb.push(")");
+    }
+    let line: Vec<(f64,)> = qb.build_query_as().fetch_all(pool).await?;
+    let mut speeds: Vec<f64> = expected_speeds_kmh
+        .iter()
+        .copied()
+        .chain(line.into_iter().map(|(v,)| v))
+        .filter(|v| v.is_finite())
+        .collect();
+    speeds.sort_by(f64::total_cmp);
+    speeds.dedup();
+    if speeds.is_empty() || speeds.len() > MAX_PIVOT_SPEEDS {
+        return load(pool, f).await;
+    }
+    let mut qb = QueryBuilder::<Sqlite>::new("");
+    push_latest_cte(&mut qb, f, false);
+    qb.push(
+        "SELECT l.mid, l.inc, l.computed,
+                (SELECT COUNT(*) FROM results r WHERE r.measurement_id = l.measurement_id)",
+    );
+    for v in &speeds {
+        for dir in ["forward", "reverse"] {
+            qb.push(
+                ", (SELECT r.max_abs_force_kn FROM results r
+                    WHERE r.measurement_id = l.measurement_id AND r.speed_kmh = ",
+            )
+            .push_bind(*v)
+            .push(" AND r.direction = ")
+            .push_bind(dir)
+            .push(")");
+        }
+    }
+    qb.push(" FROM latest l");
+    let mut rows = qb.build().fetch(pool);
+    let k = speeds.len();
+    let mut welds: Vec<(i64, f64, Vec<Option<f64>>)> = Vec::new();
+    let mut pending = 0usize;
+    while let Some(row) = rows.try_next().await? {
+        let stored: i64 = row.try_get(3)?;
+        let mut forces = Vec::with_capacity(2 * k);
+        for c in 0..2 * k {
+            forces.push(row.try_get::<Option<f64>, _>(4 + c)?);
+        }
+        let matched = forces.iter().filter(|x| x.is_some()).count() as i64;
+        if matched != stored {
+            // A result at a speed outside the expected set: read every row instead.
+            drop(rows);
+            return load(pool, f).await;
+        }
+        if !row.try_get::<bool, _>(2)? {
+            pending += 1;
+        }
+        welds.push((row.try_get(0)?, row.try_get(1)?, forces));
+    }
+    drop(rows);
+    welds.sort_unstable_by_key(|w| w.0);
+    let n = welds.len();
+    let mut cols: Vec<SpeedColumn> = speeds
+        .iter()
+        .map(|&v| SpeedColumn {
+            speed_kmh: v,
+            forward_kn: vec![None; n],
+            reverse_kn: vec![None; n],
+        })
+        .collect();
+    let mut inc = Vec::with_capacity(n);
+    for (i, (_, theta, forces)) in welds.into_iter().enumerate() {
+        inc.push(theta);
+        for (s, col) in cols.iter_mut().enumerate() {
+            col.forward_kn[i] = forces[2 * s];
+            col.reverse_kn[i] = forces[2 * s + 1];
+        }
+    }
+    // Speeds nobody has results at are not part of the population (as in `load`).
+    cols.retain(|c| {
+        c.forward_kn
+            .iter()
+            .chain(&c.reverse_kn)
+            .any(Option::is_some)
+    });
+    Ok(Population {
+        input: PopulationInput {
+            inclinations_mrad: inc,
+            speeds: cols,
+        },
+        pending,
+        pivoted: true,
     })
 }
 
@@ -212,14 +331,16 @@ pub async fn missing_sections(
 /// `PooledGamma::all_points` (forward) of the statistics, kN per (m/s · mrad).
 pub async fn network_gamma(pool: &SqlitePool) -> Result<(usize, Option<f64>), StoreError> {
     let mut qb = QueryBuilder::<Sqlite>::new("");
-    push_latest_cte(&mut qb, &PopulationFilter::default());
+    // Materialised so the NOT EXISTS runs once per measurement, not once per result row.
+    push_latest_cte(&mut qb, &PopulationFilter::default(), true);
     qb.push(
-        "SELECT COUNT(DISTINCT l.mid),
+        "SELECT (SELECT COUNT(*) FROM latest l
+                 WHERE EXISTS (SELECT 1 FROM results r WHERE r.measurement_id = l.measurement_id)),
                 TOTAL(CASE WHEN r.direction = 'forward'
                       THEN r.max_abs_force_kn * (r.speed_kmh / 3.6) * l.inc END),
                 TOTAL(CASE WHEN r.direction = 'forward'
                       THEN (r.speed_kmh / 3.6) * l.inc * (r.speed_kmh / 3.6) * l.inc END)
-         FROM latest l JOIN results r ON r.measurement_id = l.measurement_id",
+         FROM latest l CROSS JOIN results r ON r.measurement_id = l.measurement_id",
     );
     let row = qb.build().fetch_one(pool).await?;
     let welds: i64 = row.try_get(0)?;
