@@ -167,6 +167,7 @@ paths:
         '401': {$ref: '#/components/responses/Problem'}
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
+        '409': {$ref: '#/components/responses/Problem'}
         '413': {$ref: '#/components/responses/Problem'}
         '415': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
@@ -272,7 +273,7 @@ paths:
       summary: Force, wheel and rail time histories of one overpass, and the geometry (read).
       operationId: getHistory
       parameters:
-        - {name: speed_kmh, in: query, required: true, schema: {type: number, minimum: 5, maximum: 500}}
+        - {name: speed_kmh, in: query, required: true, schema: {type: number, minimum: 10, maximum: 400}}
         - {name: direction, in: query, required: false, schema: {type: string, enum: [forward, reverse], default: forward}}
         - {name: points, in: query, required: false, schema: {type: integer, minimum: 2, maximum: 20000, default: 1000}}
       responses:

@@ -121,10 +121,17 @@ impl Demo {
 impl Drop for Demo {
     fn drop(&mut self) {
         // Graceful stop first (SIGTERM), then the hard way.
-        let _ = Command::new("kill")
+        let graceful = Command::new("kill")
             .args(["-TERM", &self.child.id().to_string()])
-            .status();
-        let deadline = Instant::now() + Duration::from_secs(15);
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false);
+        let deadline = Instant::now()
+            + if graceful {
+                Duration::from_secs(15)
+            } else {
+                Duration::ZERO
+            };
         while Instant::now() < deadline {
             if let Ok(Some(_)) = self.child.try_wait() {
                 return;
@@ -682,7 +689,7 @@ fn pages_in_headless_chromium() {
         9,
         5600,
     ));
-    pages.push(("weld-remeasured".into(), twice_path, 3, 2600));
+    pages.push(("weld-remeasured".into(), twice_path, 3, 2000));
 
     let mut links: BTreeSet<String> = BTreeSet::new();
     for (name, path, min_charts, height) in &pages {
@@ -724,7 +731,7 @@ fn pages_in_headless_chromium() {
                 browser.screenshot(
                     &demo.url(&weld),
                     &shots.join("weld-worst-highspeed.png"),
-                    2600,
+                    2000,
                 );
             }
         }

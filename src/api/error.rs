@@ -226,6 +226,10 @@ impl IntoResponse for AppError {
         let mut resp = (status, body).into_response();
         resp.headers_mut()
             .insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
+        if status == StatusCode::SERVICE_UNAVAILABLE {
+            resp.headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
+        }
         if status == StatusCode::UNAUTHORIZED {
             resp.headers_mut().insert(
                 header::WWW_AUTHENTICATE,
@@ -241,6 +245,15 @@ impl From<sqlx::Error> for AppError {
         match e {
             sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed => {
                 AppError::Unavailable(format!("database unavailable: {e}"))
+            }
+            // SQLITE_BUSY / SQLITE_LOCKED (and their extended codes) after the busy timeout:
+            // the database is overloaded, not broken; the client may retry.
+            sqlx::Error::Database(ref d)
+                if d.code()
+                    .and_then(|c| c.parse::<i64>().ok())
+                    .is_some_and(|c| matches!(c & 0xff, 5 | 6)) =>
+            {
+                AppError::Unavailable(format!("the database is busy, retry later: {e}"))
             }
             other => AppError::Internal(format!("database: {other}")),
         }

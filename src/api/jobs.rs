@@ -1,5 +1,6 @@
 //! `GET /api/v1/jobs/{job_id}`: state, counts and errors of a computation job.
 
+use super::validate::clip;
 use super::{ApiPath, AppError, AppState, RequireJobRead};
 use crate::jobs::queue::{self, JobInfo};
 use axum::extract::State;
@@ -14,5 +15,5 @@ pub async fn get_one(
     queue::get_job(&state.db, &job_id)
         .await?
         .map(Json)
-        .ok_or_else(|| AppError::not_found(format!("job '{job_id}' does not exist")))
+        .ok_or_else(|| AppError::not_found(format!("job '{}' does not exist", clip(&job_id))))
 }

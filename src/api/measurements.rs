@@ -1,7 +1,7 @@
 //! Measurements: batch upload (JSON, long CSV, RAILPROF ASCII), read with results, and
 //! time histories for plotting.
 
-use super::validate::{check_id, check_label, check_range};
+use super::validate::{check_id, check_label, check_range, clip};
 use super::{ApiPath, ApiQuery, AppError, AppState, FieldError, RequireIngest, RequireRead};
 use crate::analysis::{SpeedResult, MAX_SPEED_KMH, MIN_SPEED_KMH};
 use crate::geometry::{self, parse_railprof, Profile, ProfileError};
@@ -83,6 +83,25 @@ pub struct IngestAccepted {
     duplicate_ids: Vec<String>,
 }
 
+/// Most entries listed in a 422 answer (the detail gives the full count): keeps the answer
+/// to a bounded size however many rows of a large CSV are bad.
+const MAX_LISTED_ERRORS: usize = 10_000;
+
+/// A measurement of an upload with where it came from (batch index or file row).
+type Parsed = Vec<(Origin, NewMeasurement)>;
+
+/// The 422 answer for a batch with `errors`, listing at most [`MAX_LISTED_ERRORS`] of them.
+fn invalid_batch(what: &str, mut errors: Vec<FieldError>) -> AppError {
+    let n = errors.len();
+    let detail = if n > MAX_LISTED_ERRORS {
+        errors.truncate(MAX_LISTED_ERRORS);
+        format!("{n} error(s) in the {what}; nothing was stored (the first {MAX_LISTED_ERRORS} are listed)")
+    } else {
+        format!("{n} error(s) in the {what}; nothing was stored")
+    };
+    AppError::unprocessable(detail, errors)
+}
+
 /// Where an item came from, for error messages.
 #[derive(Debug, Clone, Copy)]
 enum Origin {
@@ -140,7 +159,10 @@ fn validate(
     }
     if let Some(s) = &meta.rail_side {
         if s != "left" && s != "right" {
-            errors.push(origin.error(Some("rail_side"), format!("'{s}' is not 'left' or 'right'")));
+            errors.push(origin.error(
+                Some("rail_side"),
+                format!("'{}' is not 'left' or 'right'", clip(s)),
+            ));
         }
     }
     let profile = match profile {
@@ -211,7 +233,7 @@ fn parse_json_batch(
     body: &[u8],
     max_items: usize,
     smoothing: usize,
-) -> Result<Vec<NewMeasurement>, AppError> {
+) -> Result<Parsed, AppError> {
     // Fast path: a well-formed batch decodes in one typed pass; only a batch with bad items
     // takes the item-by-item path below that names every bad item.
     if let Ok(typed) = serde_json::from_slice::<TypedBatchIn>(body) {
@@ -220,17 +242,14 @@ fn parse_json_batch(
         let mut errors = Vec::new();
         for (i, m) in typed.measurements.into_iter().enumerate() {
             match validate_item(section_id, m, i, smoothing) {
-                Ok(n) => out.push(n),
+                Ok(n) => out.push((Origin::Index(i), n)),
                 Err(e) => errors.extend(e),
             }
         }
         return if errors.is_empty() {
             Ok(out)
         } else {
-            Err(AppError::unprocessable(
-                format!("{} error(s) in the batch; nothing was stored", errors.len()),
-                errors,
-            ))
+            Err(invalid_batch("batch", errors))
         };
     }
     let batch: BatchIn = serde_json::from_slice(body).map_err(|e| {
@@ -255,17 +274,14 @@ fn parse_json_batch(
             }
         };
         match validate_item(section_id, m, i, smoothing) {
-            Ok(n) => out.push(n),
+            Ok(n) => out.push((Origin::Index(i), n)),
             Err(e) => errors.extend(e),
         }
     }
     if errors.is_empty() {
         Ok(out)
     } else {
-        Err(AppError::unprocessable(
-            format!("{} error(s) in the batch; nothing was stored", errors.len()),
-            errors,
-        ))
+        Err(invalid_batch("batch", errors))
     }
 }
 
@@ -334,7 +350,7 @@ fn parse_csv_batch(
     text: &str,
     max_items: usize,
     smoothing: usize,
-) -> Result<Vec<NewMeasurement>, AppError> {
+) -> Result<Parsed, AppError> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -378,7 +394,7 @@ fn parse_csv_batch(
             f[idx[k]].parse::<f64>().map_err(|_| FieldError {
                 row: Some(row),
                 field: Some(name.into()),
-                reason: format!("'{}' is not a number", f[idx[k]]),
+                reason: format!("'{}' is not a number", clip(f[idx[k]])),
                 ..FieldError::default()
             })
         };
@@ -469,24 +485,16 @@ fn parse_csv_batch(
             row: e.row.or(Some(g.first_row)),
             reason: format!("measurement {}: {}", g.meta.measurement_id, e.reason),
         });
-        match validate(
-            section_id,
-            g.meta,
-            profile,
-            Origin::Row(g.first_row),
-            smoothing,
-        ) {
-            Ok(n) => out.push(n),
+        let origin = Origin::Row(g.first_row);
+        match validate(section_id, g.meta, profile, origin, smoothing) {
+            Ok(n) => out.push((origin, n)),
             Err(e) => errors.extend(e),
         }
     }
     if errors.is_empty() {
         Ok(out)
     } else {
-        Err(AppError::unprocessable(
-            format!("{} error(s) in the CSV; nothing was stored", errors.len()),
-            errors,
-        ))
+        Err(invalid_batch("CSV", errors))
     }
 }
 
@@ -495,7 +503,7 @@ fn parse_railprof_upload(
     text: &str,
     q: UploadQuery,
     smoothing: usize,
-) -> Result<Vec<NewMeasurement>, AppError> {
+) -> Result<Parsed, AppError> {
     let mut missing = Vec::new();
     for (name, v) in [
         ("measurement_id", &q.measurement_id),
@@ -529,16 +537,8 @@ fn parse_railprof_upload(
         Origin::Row(1),
         smoothing,
     )
-    .map(|m| vec![m])
-    .map_err(|errors| {
-        AppError::unprocessable(
-            format!(
-                "{} error(s) in the upload; nothing was stored",
-                errors.len()
-            ),
-            errors,
-        )
-    })
+    .map(|m| vec![(Origin::Row(1), m)])
+    .map_err(|errors| invalid_batch("upload", errors))
 }
 
 /// The media type of a request without parameters, lowercase.
@@ -558,7 +558,8 @@ pub async fn ingest(
 ) -> Result<(StatusCode, HeaderMap, Json<IngestAccepted>), AppError> {
     if sections::get(&state.db, &section_id).await?.is_none() {
         return Err(AppError::not_found(format!(
-            "section '{section_id}' does not exist"
+            "section '{}' does not exist",
+            clip(&section_id)
         )));
     }
     let kind = media_type(&headers).unwrap_or_default();
@@ -567,7 +568,8 @@ pub async fn ingest(
         "application/json" | "text/csv" | "text/plain"
     ) {
         return Err(AppError::unsupported_media_type(format!(
-            "Content-Type '{kind}' is not accepted; use application/json, text/csv (long format) or text/plain (RAILPROF)"
+            "Content-Type '{}' is not accepted; use application/json, text/csv (long format) or text/plain (RAILPROF)",
+            clip(&kind)
         )));
     }
     let body = body?;
@@ -601,23 +603,23 @@ pub async fn ingest(
 async fn store_batch(
     state: &AppState,
     section_id: &str,
-    items: Vec<NewMeasurement>,
+    items: Parsed,
 ) -> Result<IngestAccepted, AppError> {
     // Repeats inside one batch: identical ones collapse, differing ones are an error.
+    // Errors name the item's own index (or row) in the upload, not its place among the unique ones.
     let mut seen: HashMap<&str, (usize, &str)> = HashMap::new();
-    let mut unique: Vec<&NewMeasurement> = Vec::with_capacity(items.len());
+    let mut unique: Vec<(Origin, &NewMeasurement)> = Vec::with_capacity(items.len());
     let mut errors = Vec::new();
-    for (i, m) in items.iter().enumerate() {
+    for (i, (origin, m)) in items.iter().enumerate() {
         match seen.get(m.measurement_id.as_str()) {
             Some((_, h)) if *h == m.content_sha256 => {}
-            Some((first, _)) => errors.push(FieldError::index(
-                i,
+            Some((first, _)) => errors.push(origin.error(
                 Some("measurement_id"),
                 format!("repeats item {first} with other content"),
             )),
             None => {
                 seen.insert(&m.measurement_id, (i, &m.content_sha256));
-                unique.push(m);
+                unique.push((*origin, m));
             }
         }
     }
@@ -627,17 +629,19 @@ async fn store_batch(
             errors,
         ));
     }
-    let ids: Vec<&str> = unique.iter().map(|m| m.measurement_id.as_str()).collect();
+    let ids: Vec<&str> = unique
+        .iter()
+        .map(|(_, m)| m.measurement_id.as_str())
+        .collect();
     let mut tx = begin_write(&state.db).await?;
     let existing = measurements::existing_hashes(&mut tx, &ids).await?;
     let mut conflicts = Vec::new();
     let mut fresh: Vec<&NewMeasurement> = Vec::new();
     let mut duplicate_ids = Vec::new();
-    for (i, m) in unique.iter().enumerate() {
+    for (origin, m) in unique.iter().copied() {
         match existing.get(&m.measurement_id) {
             Some(h) if *h == m.content_sha256 => duplicate_ids.push(m.measurement_id.clone()),
-            Some(_) => conflicts.push(FieldError::index(
-                i,
+            Some(_) => conflicts.push(origin.error(
                 Some("measurement_id"),
                 format!(
                     "measurement '{}' is already stored with other content",
@@ -698,7 +702,7 @@ pub async fn get_one(
     let meta = measurements::get_meta(&state.db, &measurement_id)
         .await?
         .ok_or_else(|| {
-            AppError::not_found(format!("measurement '{measurement_id}' does not exist"))
+            AppError::not_found(format!("measurement '{}' does not exist", clip(&measurement_id)))
         })?;
     let task = queue::latest_task(&state.db, &measurement_id).await?;
     let results = results::for_measurement(&state.db, &measurement_id).await?;
@@ -781,7 +785,7 @@ pub async fn history(
     let input = measurements::load_one_for_compute(&state.db, &measurement_id)
         .await?
         .ok_or_else(|| {
-            AppError::not_found(format!("measurement '{measurement_id}' does not exist"))
+            AppError::not_found(format!("measurement '{}' does not exist", clip(&measurement_id)))
         })?;
     let out = state
         .compute

@@ -185,7 +185,13 @@ pub async fn observe(State(state): State<AppState>, req: Request, next: Next) ->
         .get(REQUEST_ID_HEADER)
         .and_then(sane_request_id)
         .unwrap_or_else(|| state.metrics.next_request_id());
-    let method = req.method().to_string();
+    // Only standard methods become label values: arbitrary extension methods would grow the
+    // counter map (and the scrape) without bound.
+    let method = match req.method().as_str() {
+        m @ ("GET" | "HEAD" | "POST" | "PUT" | "PATCH" | "DELETE" | "OPTIONS" | "TRACE"
+        | "CONNECT") => m.to_string(),
+        _ => "OTHER".to_string(),
+    };
     let path = req.uri().path().to_string();
     let route = req
         .extensions()

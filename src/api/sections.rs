@@ -2,7 +2,7 @@
 //! re-queues the computation of every measurement of the section).
 
 use super::validate::{
-    check_id, check_label, check_limit, check_range, decode_cursor, encode_cursor,
+    check_id, check_label, check_limit, check_range, clip, decode_cursor, encode_cursor,
 };
 use super::{
     ApiJson, ApiPath, ApiQuery, AppError, AppState, FieldError, RequireAdmin, RequireRead,
@@ -10,6 +10,7 @@ use super::{
 use crate::analysis::{MAX_SPEED_KMH, MIN_SPEED_KMH};
 use crate::geometry::Profile;
 use crate::jobs::queue::{self, JobKind};
+use crate::jobs::ComputeError;
 use crate::model::{ModelParams, RailPreset, TrackParams, VehicleParams};
 use crate::store::sections::{self, Section};
 use crate::store::{begin_write, measurements, now_text};
@@ -135,8 +136,12 @@ pub struct SectionPage {
 }
 
 fn parse_rail(rail: &str) -> Result<RailPreset, AppError> {
-    rail.parse::<RailPreset>()
-        .map_err(|e| AppError::invalid_field("rail", e.to_string()))
+    rail.parse::<RailPreset>().map_err(|_| {
+        AppError::invalid_field(
+            "rail",
+            format!("unknown rail '{}' (known: 54E1, 60E1)", clip(rail)),
+        )
+    })
 }
 
 /// Plausible ranges of every parameter (SI): wide enough for any railway, narrow enough to
@@ -219,8 +224,13 @@ async fn check_params(
                 .map(|_| ())
                 .map_err(|e| e.to_string())
         })
-        .await
-        .map_err(|e| AppError::internal(e.to_string()))?;
+        .await;
+    // A panic of the trial (caught on the pool) comes from these parameters: refuse them.
+    let trial = match trial {
+        Ok(r) => r,
+        Err(ComputeError::Panicked(msg)) => Err(msg),
+        Err(e) => return Err(AppError::internal(e.to_string())),
+    };
     trial.map_err(|e| {
         AppError::unprocessable(
             format!("the model cannot compute with these parameters: {e}"),
@@ -257,7 +267,7 @@ pub async fn create(
                 "rail",
                 format!(
                     "unknown rail '{}' (known: 54E1, 60E1)",
-                    body.rail.clone().unwrap_or_default()
+                    clip(body.rail.as_deref().unwrap_or_default())
                 ),
             ));
             RailPreset::default()
@@ -320,7 +330,7 @@ pub async fn get_one(
 ) -> Result<Json<SectionDetail>, AppError> {
     let section = sections::get(&state.db, &section_id)
         .await?
-        .ok_or_else(|| AppError::not_found(format!("section '{section_id}' does not exist")))?;
+        .ok_or_else(|| AppError::not_found(format!("section '{}' does not exist", clip(&section_id))))?;
     let (measurement_count, weld_count) = sections::counts(&state.db, &section_id).await?;
     Ok(Json(SectionDetail {
         section,
@@ -336,9 +346,10 @@ pub async fn patch(
     ApiPath(section_id): ApiPath<String>,
     ApiJson(body): ApiJson<SectionPatch>,
 ) -> Result<Json<SectionPatched>, AppError> {
-    let mut section = sections::get(&state.db, &section_id)
+    let original = sections::get(&state.db, &section_id)
         .await?
-        .ok_or_else(|| AppError::not_found(format!("section '{section_id}' does not exist")))?;
+        .ok_or_else(|| AppError::not_found(format!("section '{}' does not exist", clip(&section_id))))?;
+    let mut section = original.clone();
     let before = (section.params(), section.line_speed_kmh);
     if let Some(name) = &body.name {
         check_label(name, 200).map_err(|e| AppError::invalid_field("name", e))?;
@@ -369,6 +380,18 @@ pub async fn patch(
     section.track = params.track;
     section.updated_at = now_text();
     let mut tx = begin_write(&state.db).await?;
+    // The change was computed from `original` outside the write lock (the trial computation
+    // must not hold it): if another PATCH committed meanwhile, refuse rather than lose it.
+    if sections::get(&mut *tx, &section_id).await?.as_ref() != Some(&original) {
+        tx.rollback().await?;
+        return Err(AppError::conflict(
+            format!(
+                "section '{}' was changed by another request meanwhile; nothing was changed, retry",
+                clip(&section_id)
+            ),
+            vec![],
+        ));
+    }
     sections::update(&mut *tx, &section).await?;
     let mut recompute_job_id = None;
     if changed {

@@ -64,7 +64,8 @@ pub async fn revoke(
         Ok(StatusCode::NO_CONTENT)
     } else {
         Err(AppError::not_found(format!(
-            "no unrevoked token with id '{token_id}'"
+            "no unrevoked token with id '{}'",
+            super::validate::clip(&token_id)
         )))
     }
 }

@@ -21,10 +21,19 @@ pub fn check_id(value: &str) -> Result<(), String> {
     {
         return Err(format!(
             "'{}' may contain only letters, digits and . _ : - and must start with a letter or digit",
-            value.chars().take(40).collect::<String>()
+            clip(value)
         ));
     }
     Ok(())
+}
+
+/// At most 60 characters of `value` for an error message, so an absurd input is not echoed whole.
+pub fn clip(value: &str) -> String {
+    const MAX: usize = 60;
+    match value.char_indices().nth(MAX) {
+        Some((at, _)) => format!("{}…", &value[..at]),
+        None => value.to_string(),
+    }
 }
 
 /// A free-text label: 1–`max` characters, no control characters.
@@ -50,6 +59,10 @@ pub fn check_range(value: f64, lo: f64, hi: f64) -> Result<(), String> {
     Ok(())
 }
 
+/// Largest offset a cursor may carry: far beyond any stored list, small enough that
+/// `offset + limit` can never overflow.
+const MAX_CURSOR_OFFSET: i64 = 1 << 48;
+
 /// Encodes an offset as an opaque cursor.
 pub fn encode_cursor(offset: i64) -> String {
     format!("o{offset:x}")
@@ -62,7 +75,7 @@ pub fn decode_cursor(cursor: Option<&str>) -> Result<i64, AppError> {
         Some(c) => c
             .strip_prefix('o')
             .and_then(|h| i64::from_str_radix(h, 16).ok())
-            .filter(|o| *o >= 0)
+            .filter(|o| (0..=MAX_CURSOR_OFFSET).contains(o))
             .ok_or_else(|| AppError::invalid_field("cursor", "not a cursor returned by this API")),
     }
 }
@@ -90,8 +103,13 @@ mod tests {
         assert!(check_id("-x").is_err());
         assert!(check_id("a/b").is_err());
         assert!(check_id(&"a".repeat(129)).is_err());
+        assert_eq!(clip("abc"), "abc");
+        assert_eq!(clip(&"é".repeat(100)).chars().count(), 61);
         assert_eq!(decode_cursor(Some(&encode_cursor(300))).unwrap(), 300);
         assert!(decode_cursor(Some("zz")).is_err());
         assert_eq!(decode_cursor(None).unwrap(), 0);
+        assert!(decode_cursor(Some("o-5")).is_err());
+        assert!(decode_cursor(Some("o7fffffffffffffff")).is_err());
+        assert!(decode_cursor(Some("offffffffffffffffffff")).is_err());
     }
 }

@@ -1,6 +1,6 @@
 //! `GET /api/v1/sections/{section_id}/welds`: the maintenance list, worst first.
 
-use super::validate::{check_limit, check_range, decode_cursor, encode_cursor};
+use super::validate::{check_limit, check_range, clip, decode_cursor, encode_cursor};
 use super::{ApiPath, ApiQuery, AppError, AppState, RequireRead};
 use crate::store::sections;
 use crate::store::welds::{self, WeldQuery, WeldRow, WeldSort};
@@ -39,7 +39,7 @@ pub async fn list(
 ) -> Result<Json<WeldPage>, AppError> {
     let section = sections::get(&state.db, &section_id)
         .await?
-        .ok_or_else(|| AppError::not_found(format!("section '{section_id}' does not exist")))?;
+        .ok_or_else(|| AppError::not_found(format!("section '{}' does not exist", clip(&section_id))))?;
     let computed = state.config.speeds_for(section.line_speed_kmh);
     let speed_kmh = q.speed_kmh.unwrap_or(section.line_speed_kmh);
     if !computed.contains(&speed_kmh) {
@@ -52,7 +52,7 @@ pub async fn list(
     let sort = WeldSort::parse(&sort_text).ok_or_else(|| {
         AppError::invalid_field(
             "sort",
-            format!("'{sort_text}' is not one of max_abs_force_kn, qi, weld_id, measured_at, position_km (prefix - for descending)"),
+            format!("'{}' is not one of max_abs_force_kn, qi, weld_id, measured_at, position_km (prefix - for descending)", clip(&sort_text)),
         )
     })?;
     for (name, v) in [("qi_gt", q.qi_gt), ("force_gt_kn", q.force_gt_kn)] {

@@ -227,6 +227,15 @@ async fn demo(args: DemoArgs, config: ServiceConfig) -> Result<(), CliError> {
     progress.abort();
     workers.shutdown(Duration::from_secs(30)).await;
     state.db.close().await;
+    if args.database.is_none() {
+        // A database the demo chose itself is not kept (pass --database to keep one).
+        for suffix in ["", "-wal", "-shm"] {
+            let mut p = db_path.clone().into_os_string();
+            p.push(suffix);
+            let _ = std::fs::remove_file(PathBuf::from(p));
+        }
+        eprintln!("removed the demo database {}", db_path.display());
+    }
     served.map_err(|e| CliError::Runtime(format!("server error: {e}")))
 }
 

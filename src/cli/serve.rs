@@ -4,6 +4,7 @@ use super::CliError;
 use crate::analysis::{AnalysisConfig, MAX_SPEED_KMH, MIN_SPEED_KMH};
 use crate::api::{self, AppState, ServiceConfig, DEFAULT_BODY_LIMIT_BYTES};
 use crate::geometry::{check_smoothing, QiTable};
+use std::future::IntoFuture;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -213,6 +214,9 @@ pub async fn shutdown_signal() {
     tracing::info!("shutdown signal received: no new requests or jobs; finishing the ones in hand");
 }
 
+/// How long open requests and computations in hand may take after SIGINT/SIGTERM.
+const SHUTDOWN_GRACE: Duration = Duration::from_secs(30);
+
 /// Serves `config` until SIGINT/SIGTERM: HTTP, workers and a graceful stop.
 pub async fn serve(config: ServiceConfig) -> Result<(), CliError> {
     let listen = config.listen;
@@ -227,10 +231,36 @@ pub async fn serve(config: ServiceConfig) -> Result<(), CliError> {
     tracing::info!(%addr, database = %state.config.database.display(), workers = state.config.workers, "weldforce serving");
     println!("listening on http://{addr}");
     let app = api::router(state.clone());
-    let served = axum::serve(listener, app)
-        .with_graceful_shutdown(shutdown_signal())
-        .await;
-    workers.shutdown(Duration::from_secs(30)).await;
+    // One signal drives both halves: the HTTP server stops accepting and drains, and the
+    // workers stop claiming at once (not only after the last connection has closed).
+    let (signal_tx, signal_rx) = tokio::sync::watch::channel(false);
+    tokio::spawn(async move {
+        shutdown_signal().await;
+        let _ = signal_tx.send(true);
+    });
+    let mut http_rx = signal_rx.clone();
+    let server = axum::serve(listener, app)
+        .with_graceful_shutdown(async move {
+            let _ = http_rx.wait_for(|stop| *stop).await.is_ok();
+        })
+        .into_future();
+    tokio::pin!(server);
+    let mut rx = signal_rx;
+    let served = tokio::select! {
+        r = &mut server => r,
+        _ = async { let _ = rx.wait_for(|stop| *stop).await.is_ok(); } => {
+            workers.stop_claiming();
+            // A client that never finishes its request must not hold the shutdown forever.
+            match tokio::time::timeout(SHUTDOWN_GRACE, &mut server).await {
+                Ok(r) => r,
+                Err(_) => {
+                    tracing::warn!("open requests did not finish within {SHUTDOWN_GRACE:?}; closing them");
+                    Ok(())
+                }
+            }
+        }
+    };
+    workers.shutdown(SHUTDOWN_GRACE).await;
     state.db.close().await;
     served.map_err(|e| CliError::Runtime(format!("server error: {e}")))
 }

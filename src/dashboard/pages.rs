@@ -28,6 +28,8 @@ const LIST_PAGE: i64 = 50;
 const WORST: i64 = 15;
 /// Instants of a force history on the weld page.
 const HISTORY_POINTS: usize = 1500;
+/// Most points drawn in one scatter chart (the fits use every weld).
+const MAX_SCATTER_POINTS: usize = 2000;
 /// Welds with results a population needs before its own γ feeds the forecast (as the API).
 const MIN_WELDS_FOR_GAMMA: usize = 30;
 
@@ -90,12 +92,12 @@ impl DirChoice {
     }
 }
 
-/// A population built from stored rows, with each weld's identity kept for charts.
+/// A population built from stored rows, with each weld's key kept for charts.
 struct Population {
     input: PopulationInput,
-    /// (section, weld) per weld index.
-    welds: Vec<(String, String)>,
-    /// Rows (kept for scatter points with links).
+    /// Measurement row id per weld index.
+    keys: Vec<i64>,
+    /// Rows (kept for scatter points).
     rows: Vec<PopulationRow>,
     /// Weld index per row.
     row_weld: Vec<usize>,
@@ -103,34 +105,30 @@ struct Population {
 
 fn build_population(rows: Vec<PopulationRow>) -> Population {
     let mut inc = Vec::new();
-    let mut welds: Vec<(String, String)> = Vec::new();
+    let mut keys: Vec<i64> = Vec::new();
     let mut records = Vec::with_capacity(rows.len());
     let mut row_weld = Vec::with_capacity(rows.len());
     for r in &rows {
-        let same = welds
-            .last()
-            .is_some_and(|(s, w)| *s == r.section_id && *w == r.weld_id);
-        if !same {
-            welds.push((r.section_id.clone(), r.weld_id.clone()));
+        if keys.last() != Some(&r.mkey) {
+            keys.push(r.mkey);
             inc.push(r.max_abs_inclination_mrad);
         }
-        let idx = welds.len() - 1;
+        let idx = keys.len() - 1;
         row_weld.push(idx);
-        let direction = if r.direction == "reverse" {
-            RunDirection::Reverse
-        } else {
-            RunDirection::Forward
-        };
         records.push(ForceRecord {
             weld: idx,
             speed_kmh: r.speed_kmh,
-            direction,
+            direction: if r.reverse {
+                RunDirection::Reverse
+            } else {
+                RunDirection::Forward
+            },
             max_abs_force_kn: r.max_abs_force_kn,
         });
     }
     Population {
         input: PopulationInput::from_records(inc, &records),
-        welds,
+        keys,
         rows,
         row_weld,
     }
@@ -196,20 +194,17 @@ pub(crate) async fn overview(
     let sections = queries::sections_overview(db).await?;
     let progress = queries::progress(db).await?;
     let worst = queries::worst_welds(db, None, WORST).await?;
-    let pop = build_population(queries::population_rows(db, &[]).await?);
-    let n_welds_total: i64 = sections.iter().map(|s| s.welds).sum();
-
-    // Per-section statistics (pooled γ) and the network's, in one blocking task.
-    let mut per_section_inputs = Vec::new();
+    // One population per section (numbers only); the network is their union.
+    let mut all_rows: Vec<PopulationRow> = Vec::new();
+    let mut per_section_inputs = Vec::with_capacity(sections.len());
     for s in &sections {
-        let rows: Vec<PopulationRow> = pop
-            .rows
-            .iter()
-            .filter(|r| r.section_id == s.section_id)
-            .cloned()
-            .collect();
+        let rows = queries::population_rows(db, &s.section_id).await?;
+        all_rows.extend_from_slice(&rows);
         per_section_inputs.push(build_population(rows).input);
     }
+    let pop = build_population(all_rows);
+    let n_welds_total: i64 = sections.iter().map(|s| s.welds).sum();
+
     let net_input = pop.input.clone();
     let (net, per_section) = tokio::task::spawn_blocking(move || {
         let opt = StatsOptions::default();
@@ -536,8 +531,12 @@ pub(crate) async fn section(
         return Err(PageError::NotFound(format!("no section '{section_id}'")));
     };
     let (n_meas, n_welds) = store::sections::counts(db, &section_id).await?;
-    let pop =
-        build_population(queries::population_rows(db, std::slice::from_ref(&section_id)).await?);
+    let pop = build_population(queries::population_rows(db, &section_id).await?);
+    let weld_ids = queries::weld_keys(db, &section_id).await?;
+    let links_to = WeldLinks {
+        section_id: &section_id,
+        weld_ids: &weld_ids,
+    };
     let st = statistics(pop.input.clone()).await?;
     let list = store::welds::list(
         db,
@@ -623,7 +622,7 @@ pub(crate) async fn section(
     body.push_str("<h2 id=\"scatter\">Force against inclination (Figs. 11, 13, 14)</h2><div class=\"charts\">");
     for s in &st.speeds {
         let ds = dir.pick(&s.directions);
-        body.push_str(&scatter_chart(&pop, s.speed_kmh, dir, ds));
+        body.push_str(&scatter_chart(&pop, &links_to, s.speed_kmh, dir, ds));
     }
     if st.speeds.is_empty() {
         body.push_str("<p class=\"muted\">No computed results yet.</p>");
@@ -737,18 +736,38 @@ pub(crate) async fn section(
     ))
 }
 
+/// Links from a section's charts to its weld pages, by measurement row id.
+struct WeldLinks<'a> {
+    section_id: &'a str,
+    weld_ids: &'a std::collections::HashMap<i64, String>,
+}
+
+impl WeldLinks<'_> {
+    fn href(&self, mkey: i64) -> String {
+        match self.weld_ids.get(&mkey) {
+            Some(w) => weld_href(self.section_id, w),
+            None => section_href(self.section_id),
+        }
+    }
+}
+
 /// Points (θ, F) of one speed and direction choice, with links to the weld pages. "Both"
 /// takes the larger force of welds computed in both directions, as the statistics do.
-fn scatter_points(pop: &Population, speed: f64, dir: DirChoice) -> (Vec<(f64, f64)>, Vec<String>) {
+fn scatter_points(
+    pop: &Population,
+    links_to: &WeldLinks<'_>,
+    speed: f64,
+    dir: DirChoice,
+) -> (Vec<(f64, f64)>, Vec<String>) {
     // Per weld: (θ, forward force, reverse force).
     type Entry = (f64, Option<f64>, Option<f64>);
-    let mut per_weld: Vec<Option<Entry>> = vec![None; pop.welds.len()];
+    let mut per_weld: Vec<Option<Entry>> = vec![None; pop.keys.len()];
     for (r, &w) in pop.rows.iter().zip(&pop.row_weld) {
         if (r.speed_kmh - speed).abs() > 1e-9 {
             continue;
         }
         let e = per_weld[w].get_or_insert((r.max_abs_inclination_mrad, None, None));
-        if r.direction == "reverse" {
+        if r.reverse {
             e.2 = Some(r.max_abs_force_kn);
         } else {
             e.1 = Some(r.max_abs_force_kn);
@@ -765,16 +784,45 @@ fn scatter_points(pop: &Population, speed: f64, dir: DirChoice) -> (Vec<(f64, f6
         };
         if let Some(v) = v.filter(|v| v.is_finite()) {
             pts.push((*theta, v));
-            let (s, w) = &pop.welds[i];
-            links.push(weld_href(s, w));
+            links.push(links_to.href(pop.keys[i]));
         }
     }
     (pts, links)
 }
 
-fn scatter_chart(pop: &Population, speed: f64, dir: DirChoice, ds: &DirectionStats) -> String {
-    let (pts, links) = scatter_points(pop, speed, dir);
-    let xmax = pts.iter().map(|p| p.0).fold(0.0, f64::max);
+/// Keeps a chart drawable for large sections: every k-th point plus the largest forces (the
+/// welds a reader looks for), at most about `max` in all. Returns the kept indices, in order.
+fn thin_indices(pts: &[(f64, f64)], max: usize) -> Vec<usize> {
+    if pts.len() <= max {
+        return (0..pts.len()).collect();
+    }
+    let top = max / 10;
+    let mut by_force: Vec<usize> = (0..pts.len()).collect();
+    by_force.sort_by(|&a, &b| pts[b].1.total_cmp(&pts[a].1));
+    let mut keep = vec![false; pts.len()];
+    for &i in by_force.iter().take(top) {
+        keep[i] = true;
+    }
+    let stride = pts.len().div_ceil(max - top);
+    for i in (0..pts.len()).step_by(stride.max(1)) {
+        keep[i] = true;
+    }
+    (0..pts.len()).filter(|&i| keep[i]).collect()
+}
+
+fn scatter_chart(
+    pop: &Population,
+    links_to: &WeldLinks<'_>,
+    speed: f64,
+    dir: DirChoice,
+    ds: &DirectionStats,
+) -> String {
+    let (all_pts, all_links) = scatter_points(pop, links_to, speed, dir);
+    let n_all = all_pts.len();
+    let kept = thin_indices(&all_pts, MAX_SCATTER_POINTS);
+    let pts: Vec<(f64, f64)> = kept.iter().map(|&i| all_pts[i]).collect();
+    let links: Vec<String> = kept.iter().map(|&i| all_links[i].clone()).collect();
+    let xmax = all_pts.iter().map(|p| p.0).fold(0.0, f64::max);
     let mut chart = Chart::new(
         &format!("{speed:.0} km/h: max |F| against max inclination"),
         "max absolute inclination (mrad)",
@@ -783,7 +831,11 @@ fn scatter_chart(pop: &Population, speed: f64, dir: DirChoice, ds: &DirectionSta
     .id(&format!("scatter-{speed:.0}"))
     .y_at_least(0.0)
     .series(Series {
-        name: format!("welds (n = {})", pts.len()),
+        name: if pts.len() < n_all {
+            format!("welds ({} of n = {n_all} shown)", pts.len())
+        } else {
+            format!("welds (n = {n_all})")
+        },
         colour: colour(0).into(),
         mark: Mark::Points(2.5),
         points: pts,
@@ -1458,35 +1510,56 @@ fn displacement_chart(h: &History) -> String {
 mod tests {
     use super::*;
 
-    fn row(w: &str, speed: f64, dir: &str, f: f64) -> PopulationRow {
+    fn row(key: i64, speed: f64, dir: &str, f: f64) -> PopulationRow {
         PopulationRow {
-            section_id: "s".into(),
-            weld_id: w.into(),
-            measurement_id: format!("{w}-m"),
+            mkey: key,
             max_abs_inclination_mrad: 2.0,
             speed_kmh: speed,
-            direction: dir.into(),
+            reverse: dir == "reverse",
             max_abs_force_kn: f,
-            max_force_kn: f,
         }
     }
 
     #[test]
     fn population_groups_rows_by_weld() {
         let pop = build_population(vec![
-            row("a", 40.0, "forward", 5.0),
-            row("a", 40.0, "reverse", 6.0),
-            row("b", 40.0, "forward", 7.0),
+            row(7, 40.0, "forward", 5.0),
+            row(7, 40.0, "reverse", 6.0),
+            row(9, 40.0, "forward", 7.0),
         ]);
-        assert_eq!(pop.welds.len(), 2);
+        assert_eq!(pop.keys, vec![7, 9]);
         assert_eq!(pop.input.inclinations_mrad.len(), 2);
-        let (f, _) = scatter_points(&pop, 40.0, DirChoice::Forward);
+        let ids: std::collections::HashMap<i64, String> =
+            [(7, "a".to_string()), (9, "b/c".to_string())]
+                .into_iter()
+                .collect();
+        let l = WeldLinks {
+            section_id: "s",
+            weld_ids: &ids,
+        };
+        let (f, links) = scatter_points(&pop, &l, 40.0, DirChoice::Forward);
         assert_eq!(f, vec![(2.0, 5.0), (2.0, 7.0)]);
-        let (b, links) = scatter_points(&pop, 40.0, DirChoice::Both);
+        assert_eq!(links[1], "/dashboard/sections/s/welds/b%2Fc");
+        let (b, links) = scatter_points(&pop, &l, 40.0, DirChoice::Both);
         assert_eq!(b, vec![(2.0, 6.0)], "only welds computed both ways");
         assert_eq!(links, vec!["/dashboard/sections/s/welds/a".to_string()]);
-        let (r, _) = scatter_points(&pop, 40.0, DirChoice::Reverse);
+        let (r, _) = scatter_points(&pop, &l, 40.0, DirChoice::Reverse);
         assert_eq!(r, vec![(2.0, 6.0)]);
+    }
+
+    #[test]
+    fn large_scatters_are_thinned_keeping_the_worst() {
+        let pts: Vec<(f64, f64)> = (0..10_000)
+            .map(|i| (i as f64, ((i * 7919) % 10_007) as f64))
+            .collect();
+        let k = thin_indices(&pts, 2000);
+        assert!(k.len() <= 2000 && k.len() > 1500, "{}", k.len());
+        assert!(k.windows(2).all(|w| w[0] < w[1]));
+        let worst = (0..pts.len())
+            .max_by(|&a, &b| pts[a].1.total_cmp(&pts[b].1))
+            .unwrap();
+        assert!(k.contains(&worst));
+        assert_eq!(thin_indices(&pts[..10], 2000).len(), 10);
     }
 
     #[test]

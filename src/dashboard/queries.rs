@@ -184,42 +184,51 @@ pub async fn progress(pool: &SqlitePool) -> Result<Progress, StoreError> {
     .await?)
 }
 
-/// One result row of a population: the latest measurement of a weld at one speed and direction.
-#[derive(Debug, Clone, PartialEq, sqlx::FromRow)]
+/// One result row of a population: the latest measurement of a weld at one speed and
+/// direction. Numbers only (no text), so that a network of many welds decodes fast.
+#[derive(Debug, Clone, Copy, PartialEq, sqlx::FromRow)]
 pub struct PopulationRow {
-    /// Section.
-    pub section_id: String,
-    /// Weld.
-    pub weld_id: String,
-    /// Measurement.
-    pub measurement_id: String,
+    /// Row id of the measurement: the weld's key within a population.
+    pub mkey: i64,
     /// Max absolute inclination of the smoothed 5 mm signal (mrad).
     pub max_abs_inclination_mrad: f64,
     /// Speed (km/h).
     pub speed_kmh: f64,
-    /// "forward" or "reverse".
-    pub direction: String,
+    /// True for the reverse running direction.
+    pub reverse: bool,
     /// Max absolute dynamic force (kN).
     pub max_abs_force_kn: f64,
-    /// Max dynamic force (kN).
-    pub max_force_kn: f64,
 }
 
-/// Results of the latest computed measurement of every weld of the given sections (all when
-/// empty), for the statistics.
+/// Results of the latest computed measurement of every weld of one section, grouped by
+/// measurement (rows of one weld are adjacent).
 pub async fn population_rows(
     pool: &SqlitePool,
-    section_ids: &[String],
+    section_id: &str,
 ) -> Result<Vec<PopulationRow>, StoreError> {
-    let mut qb = QueryBuilder::<Sqlite>::new(
-        "SELECT m.section_id, m.weld_id, m.measurement_id, m.max_abs_inclination_mrad, r.speed_kmh, \
-         r.direction, r.max_abs_force_kn, r.max_force_kn \
-         FROM measurements m JOIN results r ON r.measurement_id = m.measurement_id WHERE ",
+    let sql = format!(
+        "SELECT m.rowid AS mkey, m.max_abs_inclination_mrad, r.speed_kmh, \
+         (r.direction = 'reverse') AS reverse, r.max_abs_force_kn \
+         FROM measurements m JOIN results r ON r.measurement_id = m.measurement_id \
+         WHERE m.section_id = ?1 AND {LATEST} ORDER BY m.rowid, r.speed_kmh, r.direction"
     );
-    qb.push(LATEST);
-    push_section_filter(&mut qb, section_ids);
-    qb.push(" ORDER BY m.section_id, m.weld_id, r.speed_kmh, r.direction");
-    Ok(qb.build_query_as().fetch_all(pool).await?)
+    Ok(sqlx::query_as(&sql)
+        .bind(section_id)
+        .fetch_all(pool)
+        .await?)
+}
+
+/// Weld id of each measurement row id of a section (for links from charts).
+pub async fn weld_keys(
+    pool: &SqlitePool,
+    section_id: &str,
+) -> Result<HashMap<i64, String>, StoreError> {
+    let rows: Vec<(i64, String)> =
+        sqlx::query_as("SELECT rowid, weld_id FROM measurements WHERE section_id = ?")
+            .bind(section_id)
+            .fetch_all(pool)
+            .await?;
+    Ok(rows.into_iter().collect())
 }
 
 fn push_section_filter(qb: &mut QueryBuilder<'_, Sqlite>, section_ids: &[String]) {

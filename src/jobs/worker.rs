@@ -22,6 +22,11 @@ pub struct WorkerHandle {
 }
 
 impl WorkerHandle {
+    /// Stops claiming new tasks at once (the chunks in hand go on); see [`Self::shutdown`].
+    pub fn stop_claiming(&self) {
+        let _ = self.stop.send(true);
+    }
+
     /// Stops claiming, lets the chunks in hand finish for up to `grace`, then releases
     /// whatever is still leased to this process back to the queue.
     pub async fn shutdown(self, grace: Duration) {
@@ -204,6 +209,9 @@ async fn process(
     let outcomes: Vec<(Claimed, Outcome)> = tasks
         .into_iter()
         .map(|t| {
+            // Two tasks of one measurement in one chunk (an upload's and a re-computation's,
+            // queued before either was claimed) share its one computation: both are finished
+            // with it, and `finish` writes the results for the newer task only.
             let outcome = match (
                 by_id.remove(&t.measurement_id),
                 inputs.get(&t.measurement_id),

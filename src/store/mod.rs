@@ -41,8 +41,9 @@ pub async fn open(path: &Path, max_connections: u32) -> Result<SqlitePool, Store
         .filename(path)
         .create_if_missing(true)
         .journal_mode(SqliteJournalMode::Wal)
-        // WAL + NORMAL: durable at checkpoints, a commit does not fsync; a process kill loses nothing.
-        .synchronous(SqliteSynchronous::Normal)
+        // WAL + FULL: every commit is synced to disk, so an upload answered 202 survives a power
+        // loss too, not only a process kill (NORMAL would lose the last commits before a checkpoint).
+        .synchronous(SqliteSynchronous::Full)
         .foreign_keys(true)
         .busy_timeout(Duration::from_secs(10));
     let pool = SqlitePoolOptions::new()
@@ -95,11 +96,13 @@ pub fn format_time(t: OffsetDateTime) -> String {
 
 /// Parses an RFC 3339 timestamp and normalises it to the stored form.
 pub fn parse_time(s: &str) -> Result<String, String> {
+    // Echo at most 60 characters of an absurd input.
+    let shown: String = s.chars().take(60).collect();
     let t = OffsetDateTime::parse(s.trim(), &Rfc3339)
-        .map_err(|e| format!("'{s}' is not an RFC 3339 timestamp ({e})"))?;
+        .map_err(|e| format!("'{shown}' is not an RFC 3339 timestamp ({e})"))?;
     let year = t.to_offset(time::UtcOffset::UTC).year();
     if !(1970..=2200).contains(&year) {
-        return Err(format!("'{s}' is outside the years 1970–2200"));
+        return Err(format!("'{shown}' is outside the years 1970–2200"));
     }
     Ok(format_time(t))
 }

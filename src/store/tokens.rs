@@ -51,7 +51,8 @@ impl FromStr for Scope {
             "read" => Ok(Scope::Read),
             "admin" => Ok(Scope::Admin),
             other => Err(format!(
-                "unknown scope '{other}' (known: ingest, read, admin)"
+                "unknown scope '{}' (known: ingest, read, admin)",
+                other.chars().take(40).collect::<String>()
             )),
         }
     }
