@@ -222,6 +222,14 @@ paths:
         '413': {$ref: '#/components/responses/Problem'}
         '415': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
+        '503':
+          description: The database stayed busy (locked by other writers) beyond its timeout; nothing was stored. Retry after `Retry-After` seconds.
+          headers:
+            Retry-After:
+              schema: {type: integer}
+          content:
+            application/problem+json:
+              schema: {$ref: '#/components/schemas/Problem'}
   /api/v1/sections/{section_id}/welds:
     parameters:
       - {$ref: '#/components/parameters/section_id'}

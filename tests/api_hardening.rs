@@ -27,6 +27,7 @@ const BODY_LIMIT: usize = 256 * 1024;
 struct Resp {
     status: u16,
     content_type: Option<String>,
+    retry_after: Option<String>,
     body: Vec<u8>,
 }
 
@@ -35,7 +36,10 @@ impl Resp {
         serde_json::from_slice(&self.body).unwrap_or(Value::Null)
     }
     fn text(&self) -> String {
-        String::from_utf8_lossy(&self.body).chars().take(600).collect()
+        String::from_utf8_lossy(&self.body)
+            .chars()
+            .take(600)
+            .collect()
     }
 }
 
@@ -130,6 +134,11 @@ impl App {
             .get("content-type")
             .and_then(|v| v.to_str().ok())
             .map(str::to_string);
+        let retry_after = resp
+            .headers()
+            .get("retry-after")
+            .and_then(|v| v.to_str().ok())
+            .map(str::to_string);
         let body = resp
             .into_body()
             .collect()
@@ -140,6 +149,7 @@ impl App {
         Resp {
             status,
             content_type,
+            retry_after,
             body,
         }
     }
@@ -147,7 +157,14 @@ impl App {
     /// Row counts of every table and the stored sections, to prove nothing changed.
     async fn snapshot(&self) -> Vec<String> {
         let mut out = Vec::new();
-        for t in ["sections", "measurements", "results", "jobs", "tasks", "tokens"] {
+        for t in [
+            "sections",
+            "measurements",
+            "results",
+            "jobs",
+            "tasks",
+            "tokens",
+        ] {
             let (n,): (i64,) = sqlx::query_as(&format!("SELECT COUNT(*) FROM {t}"))
                 .fetch_one(&self.state.db)
                 .await
@@ -219,13 +236,9 @@ fn assert_problem(app: &App, method: &str, path: &str, r: &Resp, what: &str) {
     assert!(p["type"].as_str().is_some() && p["title"].as_str().is_some());
     // Unknown routes and methods are, by definition, not in the spec.
     let routed = !(what == "unknown route" || what == "wrong method");
-    let documented = app.spec.check_response(
-        method,
-        path,
-        r.status,
-        r.content_type.as_deref(),
-        &r.body,
-    );
+    let documented =
+        app.spec
+            .check_response(method, path, r.status, r.content_type.as_deref(), &r.body);
     if let (true, Err(e)) = (routed, documented) {
         panic!("{what}: {e}");
     }
@@ -487,6 +500,15 @@ fn bad_cases() -> Vec<Case> {
         serde_json::to_vec(&conflict).unwrap(),
         409,
     ));
+    v.push(case(
+        "CSV with a stored id and other content",
+        "POST",
+        UP,
+        Ingest,
+        CSV,
+        csv(&["m-0"]),
+        409,
+    ));
     // Malformed Authorization headers and cookies.
     let sections = "/api/v1/sections";
     for (what, value) in [
@@ -496,7 +518,10 @@ fn bad_cases() -> Vec<Case> {
         ("Basic auth", b"Basic dXNlcjpwYXNz"),
         ("a bare token", b"wf_00_00"),
         ("a non-ASCII header", b"Bearer wf_\xff\xfe_00"),
-        ("a well-shaped unknown token", b"Bearer wf_0123456789abcdef_00ff"),
+        (
+            "a well-shaped unknown token",
+            b"Bearer wf_0123456789abcdef_00ff",
+        ),
         ("a huge token", &[b'a'; 8000]),
     ] {
         v.push(with_header(
@@ -506,14 +531,29 @@ fn bad_cases() -> Vec<Case> {
         ));
     }
     v.push(with_header(
-        case("admin cookie on a write", "POST", sections, Nobody, JSON,
-             r#"{"section_id":"X","name":"x","line_speed_kmh":80}"#, 401),
+        case(
+            "admin cookie on a write",
+            "POST",
+            sections,
+            Nobody,
+            JSON,
+            r#"{"section_id":"X","name":"x","line_speed_kmh":80}"#,
+            401,
+        ),
         "cookie",
         b"weldforce_token=PLACEHOLDER_ADMIN",
     ));
     v.push(with_header(
         with_header(
-            case("valid read cookie with a bad header", "GET", sections, Nobody, None, "", 401),
+            case(
+                "valid read cookie with a bad header",
+                "GET",
+                sections,
+                Nobody,
+                None,
+                "",
+                401,
+            ),
             "cookie",
             b"weldforce_token=PLACEHOLDER_READ",
         ),
@@ -559,7 +599,12 @@ async fn bad_requests_are_4xx_problems_and_change_nothing() {
                 .await;
             assert!(again.status == 401 || again.status == 400 || again.status == 415);
         }
-        assert_eq!(app.snapshot().await, before, "{} changed stored data", c.what);
+        assert_eq!(
+            app.snapshot().await,
+            before,
+            "{} changed stored data",
+            c.what
+        );
     }
     // The service still works after all of that.
     let r = app.upload_json("S1", &json_batch("after", 1, 8)).await;
@@ -570,7 +615,10 @@ async fn bad_requests_are_4xx_problems_and_change_nothing() {
 async fn conflicts_name_the_item_of_the_batch_and_error_lists_are_bounded() {
     let app = App::new().await;
     app.section("S1", 100.0).await;
-    assert_eq!(app.upload_json("S1", &json_batch("m", 1, 7)).await.status, 202);
+    assert_eq!(
+        app.upload_json("S1", &json_batch("m", 1, 7)).await.status,
+        202
+    );
     // [x-0, x-0 again (identical, collapses), m-0 with other content]: the conflict is item 2.
     let mut b = json_batch("x", 1, 5);
     let first = b["measurements"][0].clone();
@@ -807,7 +855,8 @@ async fn fuzzed_bodies_never_get_a_5xx_and_the_service_keeps_working() {
     let base_rp = railprof();
     let base_section = json!({"section_id": "F1", "name": "fuzz", "line_speed_kmh": 120, "rail": "60E1",
                               "track": {"support_stiffness_n_per_m2": 4e7}, "vehicle": {"wheel_mass_kg": 900}});
-    let base_patch = json!({"name": "fuzzed", "line_speed_kmh": 130, "vehicle": {"wheel_mass_kg": 950}});
+    let base_patch =
+        json!({"name": "fuzzed", "line_speed_kmh": 130, "vehicle": {"wheel_mass_kg": 950}});
     let rp_path = format!("{UP}?measurement_id=frp&weld_id=w&measured_at=2026-01-01T00:00:00Z&position_km=3.5&rail_side=right");
     let mut seen = std::collections::BTreeMap::<u16, usize>::new();
     for n in 0..400 {
@@ -875,7 +924,12 @@ async fn fuzzed_bodies_never_get_a_5xx_and_the_service_keeps_working() {
                 if rng.random_bool(0.3) {
                     mutate_bytes(&mut rng, &mut b);
                 }
-                ("POST", "/api/v1/sections".to_string(), "application/json", b)
+                (
+                    "POST",
+                    "/api/v1/sections".to_string(),
+                    "application/json",
+                    b,
+                )
             }
             _ => {
                 let mut v = base_patch.clone();
@@ -886,7 +940,12 @@ async fn fuzzed_bodies_never_get_a_5xx_and_the_service_keeps_working() {
                 if rng.random_bool(0.3) {
                     mutate_bytes(&mut rng, &mut b);
                 }
-                ("PATCH", "/api/v1/sections/S1".to_string(), "application/json", b)
+                (
+                    "PATCH",
+                    "/api/v1/sections/S1".to_string(),
+                    "application/json",
+                    b,
+                )
             }
         };
         let who = if method == "POST" && path.starts_with(UP) {
@@ -929,10 +988,19 @@ async fn fuzzed_bodies_never_get_a_5xx_and_the_service_keeps_working() {
     let r = app.upload_json("S1", &json_batch("alive", 2, 12)).await;
     assert_eq!(r.status, 202, "{}", r.text());
     let r = app
-        .send("GET", "/api/v1/measurements/alive-0", Who::Read, None, vec![], &[])
+        .send(
+            "GET",
+            "/api/v1/measurements/alive-0",
+            Who::Read,
+            None,
+            vec![],
+            &[],
+        )
         .await;
     assert_eq!(r.status, 200, "{}", r.text());
-    let r = app.send("GET", "/readyz", Who::Nobody, None, vec![], &[]).await;
+    let r = app
+        .send("GET", "/readyz", Who::Nobody, None, vec![], &[])
+        .await;
     assert_eq!(r.status, 200);
     eprintln!("fuzz statuses: {seen:?}");
 }
@@ -968,7 +1036,10 @@ async fn a_change_queued_before_the_first_computation_ends_with_the_new_paramete
             let r = router.oneshot(req).await.unwrap();
             let status = r.status().as_u16();
             let body = r.into_body().collect().await.unwrap().to_bytes();
-            (status, serde_json::from_slice::<Value>(&body).unwrap_or(Value::Null))
+            (
+                status,
+                serde_json::from_slice::<Value>(&body).unwrap_or(Value::Null),
+            )
         }
     };
     let (s, _) = call(send(
@@ -1015,10 +1086,40 @@ async fn a_change_queued_before_the_first_computation_ends_with_the_new_paramete
         .iter()
         .map(|r| r["speed_kmh"].as_f64().unwrap())
         .collect();
-    assert!(speeds.contains(&160.0) && !speeds.contains(&100.0), "{speeds:?}");
+    assert!(
+        speeds.contains(&160.0) && !speeds.contains(&100.0),
+        "{speeds:?}"
+    );
     let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM results")
         .fetch_one(&state.db)
         .await
         .unwrap();
     assert_eq!(n, 4 * 12);
+}
+
+/// A database kept locked by another writer beyond the busy timeout: the upload is refused
+/// with 503 and Retry-After (not a 500), nothing is stored, and it succeeds once the lock is gone.
+#[tokio::test]
+async fn a_locked_database_is_503_with_retry_after_and_stores_nothing() {
+    use sqlx::sqlite::SqliteConnectOptions;
+    use sqlx::{Connection, Executor};
+    let app = App::new().await;
+    app.section("S1", 100.0).await;
+    let before = app.snapshot().await;
+    let path = app._dir.path().join("h.db");
+    let mut other =
+        sqlx::SqliteConnection::connect_with(&SqliteConnectOptions::new().filename(&path))
+            .await
+            .unwrap();
+    other.execute("BEGIN IMMEDIATE").await.unwrap();
+    let start = Instant::now();
+    let r = app.upload_json("S1", &json_batch("busy", 1, 3)).await;
+    assert_eq!(r.status, 503, "{}", r.text());
+    assert_problem(&app, "POST", UP, &r, "locked database");
+    assert_eq!(r.retry_after.as_deref(), Some("1"));
+    assert!(start.elapsed() < Duration::from_secs(30));
+    other.execute("ROLLBACK").await.unwrap();
+    assert_eq!(app.snapshot().await, before);
+    let r = app.upload_json("S1", &json_batch("busy", 1, 3)).await;
+    assert_eq!(r.status, 202, "{}", r.text());
 }

@@ -340,3 +340,97 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
 }
+
+/// SIGTERM while computing: the process stops claiming at once, finishes (or releases) the
+/// chunks in hand and exits 0 well before the queue is empty; no task is left `running`
+/// and no released task has an attempt counted against it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_mid_batch_stops_claiming_and_leaves_no_task_running() {
+    let dir = tempfile::tempdir().unwrap();
+    let db_path = dir.path().join("term.db");
+    let log = dir.path().join("serve.log");
+    let out = Command::new(BIN)
+        .args(["token", "create", "--scope", "admin", "--database"])
+        .arg(&db_path)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let token = String::from_utf8(out.stdout).unwrap().trim().to_string();
+    let auth = format!("Bearer {token}");
+    let json_h = [
+        ("authorization", auth.as_str()),
+        ("content-type", "application/json"),
+    ];
+    let port = free_port();
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let mut child = serve(&db_path, port, &log, 1);
+    wait_ready(addr).await;
+    let body = br#"{"section_id": "T", "name": "term", "line_speed_kmh": 100}"#;
+    let r = http(addr, "POST", "/api/v1/sections", &json_h, body)
+        .await
+        .unwrap();
+    assert_eq!(r.status, 201);
+    let mut jobs = Vec::new();
+    for b in 0..8 {
+        let batch = serde_json::to_vec(&json_batch(&format!("t{b}"), 1000, 300 + b)).unwrap();
+        let r = http(
+            addr,
+            "POST",
+            "/api/v1/sections/T/measurements",
+            &json_h,
+            &batch,
+        )
+        .await
+        .unwrap();
+        assert_eq!(r.status, 202, "{}", String::from_utf8_lossy(&r.body));
+        jobs.push(r.json()["job_id"].as_str().unwrap().to_string());
+    }
+    let start = Instant::now();
+    let done_at_signal = loop {
+        let (done, _, _) = jobs_done(addr, &auth, &jobs).await;
+        if done >= 200 {
+            break done;
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "no progress");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    };
+    let status = Command::new("kill")
+        .args(["-TERM", &child.0.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let start = Instant::now();
+    loop {
+        if let Some(s) = child.0.try_wait().unwrap() {
+            assert!(s.success(), "exit status {s:?}");
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(40),
+            "no graceful exit"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let pool = db(&db_path).await;
+    let (running, done, total, queued_with_attempts): (i64, i64, i64, i64) = sqlx::query_as(
+        "SELECT COALESCE(SUM(status = 'running'), 0), COALESCE(SUM(status = 'done'), 0), COUNT(*), \
+         COALESCE(SUM(status = 'queued' AND attempts > 0), 0) FROM tasks",
+    )
+    .fetch_one(&pool)
+    .await
+    .unwrap();
+    pool.close().await;
+    assert_eq!(running, 0, "tasks left running after a graceful stop");
+    assert_eq!(
+        queued_with_attempts, 0,
+        "a released task had an attempt counted"
+    );
+    assert!(
+        done < total,
+        "the queue was emptied before exiting ({done}/{total}): SIGTERM must stop claiming"
+    );
+    eprintln!(
+        "SIGTERM at {done_at_signal}/{total} computed, {done} at exit, {:?} after the signal",
+        start.elapsed()
+    );
+}

@@ -399,9 +399,15 @@ fn fig9a_during_p1_the_rail_follows_and_the_wheel_hardly_moves() {
 fn fig8_rail_mass_and_bending_stiffness_raise_p1() {
     use weldforce::model::RailPreset;
     let v = 140.0 / 3.6;
-    let z: Vec<f64> = ramp_mm(2e-3, 400.0, 400.0).iter().map(|z| z * 1e-3).collect();
+    let z: Vec<f64> = ramp_mm(2e-3, 400.0, 400.0)
+        .iter()
+        .map(|z| z * 1e-3)
+        .collect();
     let peaks = |p: ModelParams| {
-        let h = Engine::new(p).unwrap().time_history(&z, 0.005, v, 4001).unwrap();
+        let h = Engine::new(p)
+            .unwrap()
+            .time_history(&z, 0.005, v, 4001)
+            .unwrap();
         p1_p2(&h.t_s, &h.force_n)
     };
     let base = ModelParams::default();
@@ -413,8 +419,16 @@ fn fig8_rail_mass_and_bending_stiffness_raise_p1() {
     stiff.track.bending_stiffness_n_m2 *= 1.5;
     let (s1, s2) = peaks(stiff);
     let (r1, _) = peaks(ModelParams::with_rail(RailPreset::E60E1));
-    eprintln!("P1/P2 kN: base {:.2}/{:.2}, 1.5 ρA {:.2}/{:.2}, 1.5 EI {:.2}/{:.2}, 60E1 P1 {:.2}",
-        p1 * 1e-3, p2 * 1e-3, h1 * 1e-3, h2 * 1e-3, s1 * 1e-3, s2 * 1e-3, r1 * 1e-3);
+    eprintln!(
+        "P1/P2 kN: base {:.2}/{:.2}, 1.5 ρA {:.2}/{:.2}, 1.5 EI {:.2}/{:.2}, 60E1 P1 {:.2}",
+        p1 * 1e-3,
+        p2 * 1e-3,
+        h1 * 1e-3,
+        h2 * 1e-3,
+        s1 * 1e-3,
+        s2 * 1e-3,
+        r1 * 1e-3
+    );
     // Section 9 (i)–(iii): P1 rises strongly with rail mass, P2 falls slightly; both rise with EI.
     assert!(h1 > 1.1 * p1 && h2 < p2 && h2 > 0.9 * p2);
     assert!(s1 > p1 && s2 > p2);

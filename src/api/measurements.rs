@@ -576,16 +576,26 @@ pub async fn ingest(
     let max = state.config.max_batch_measurements;
     let smoothing = state.config.analysis.smoothing_points;
     let sid = section_id.clone();
-    // Parsing a large batch is CPU work: keep it off the async threads.
-    let parsed = tokio::task::spawn_blocking(move || match kind.as_str() {
-        "application/json" => parse_json_batch(&sid, &body, max, smoothing),
-        other => {
-            let text = std::str::from_utf8(&body)
-                .map_err(|e| AppError::bad_request(format!("the body is not UTF-8 text: {e}")))?;
-            if other == "text/csv" {
-                parse_csv_batch(&sid, text, max, smoothing)
-            } else {
-                parse_railprof_upload(&sid, text, query, smoothing)
+    // Parsing a large batch is CPU work: keep it off the async threads, a bounded number at once.
+    let permit = state
+        .parse_permits
+        .clone()
+        .acquire_owned()
+        .await
+        .map_err(|_| AppError::Unavailable("the service is shutting down".into()))?;
+    let parsed = tokio::task::spawn_blocking(move || {
+        let _permit = permit;
+        match kind.as_str() {
+            "application/json" => parse_json_batch(&sid, &body, max, smoothing),
+            other => {
+                let text = std::str::from_utf8(&body).map_err(|e| {
+                    AppError::bad_request(format!("the body is not UTF-8 text: {e}"))
+                })?;
+                if other == "text/csv" {
+                    parse_csv_batch(&sid, text, max, smoothing)
+                } else {
+                    parse_railprof_upload(&sid, text, query, smoothing)
+                }
             }
         }
     })
@@ -702,7 +712,10 @@ pub async fn get_one(
     let meta = measurements::get_meta(&state.db, &measurement_id)
         .await?
         .ok_or_else(|| {
-            AppError::not_found(format!("measurement '{}' does not exist", clip(&measurement_id)))
+            AppError::not_found(format!(
+                "measurement '{}' does not exist",
+                clip(&measurement_id)
+            ))
         })?;
     let task = queue::latest_task(&state.db, &measurement_id).await?;
     let results = results::for_measurement(&state.db, &measurement_id).await?;
@@ -785,7 +798,10 @@ pub async fn history(
     let input = measurements::load_one_for_compute(&state.db, &measurement_id)
         .await?
         .ok_or_else(|| {
-            AppError::not_found(format!("measurement '{}' does not exist", clip(&measurement_id)))
+            AppError::not_found(format!(
+                "measurement '{}' does not exist",
+                clip(&measurement_id)
+            ))
         })?;
     let out = state
         .compute

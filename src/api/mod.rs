@@ -28,7 +28,7 @@ use sqlx::SqlitePool;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use tokio::sync::Notify;
+use tokio::sync::{Notify, Semaphore};
 
 /// Default speed set (km/h); each section's line speed is always added.
 pub const DEFAULT_SPEEDS_KMH: [f64; 5] = [40.0, 80.0, 140.0, 200.0, 300.0];
@@ -116,6 +116,9 @@ pub struct AppState {
     pub auth: AuthSettings,
     /// Woken when new tasks are queued, so idle workers claim at once.
     pub queue_notify: Arc<Notify>,
+    /// Uploads parsed at once (one per compute thread): parsing is CPU work off the async
+    /// threads, and this bounds it (and the memory of parsed batches) under many uploads.
+    pub parse_permits: Arc<Semaphore>,
 }
 
 impl AppState {
@@ -130,6 +133,7 @@ impl AppState {
     /// Builds the state over an open, migrated pool.
     pub fn with_pool(db: SqlitePool, config: ServiceConfig) -> Self {
         let compute = Arc::new(Compute::new(config.workers, config.analysis.clone()));
+        let parse_permits = Arc::new(Semaphore::new(config.workers.max(1)));
         Self {
             db,
             auth: AuthSettings {
@@ -139,6 +143,7 @@ impl AppState {
             compute,
             metrics: Arc::new(Metrics::default()),
             queue_notify: Arc::new(Notify::new()),
+            parse_permits,
         }
     }
 }

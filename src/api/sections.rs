@@ -330,7 +330,9 @@ pub async fn get_one(
 ) -> Result<Json<SectionDetail>, AppError> {
     let section = sections::get(&state.db, &section_id)
         .await?
-        .ok_or_else(|| AppError::not_found(format!("section '{}' does not exist", clip(&section_id))))?;
+        .ok_or_else(|| {
+            AppError::not_found(format!("section '{}' does not exist", clip(&section_id)))
+        })?;
     let (measurement_count, weld_count) = sections::counts(&state.db, &section_id).await?;
     Ok(Json(SectionDetail {
         section,
@@ -348,7 +350,9 @@ pub async fn patch(
 ) -> Result<Json<SectionPatched>, AppError> {
     let original = sections::get(&state.db, &section_id)
         .await?
-        .ok_or_else(|| AppError::not_found(format!("section '{}' does not exist", clip(&section_id))))?;
+        .ok_or_else(|| {
+            AppError::not_found(format!("section '{}' does not exist", clip(&section_id)))
+        })?;
     let mut section = original.clone();
     let before = (section.params(), section.line_speed_kmh);
     if let Some(name) = &body.name {

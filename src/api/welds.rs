@@ -39,7 +39,9 @@ pub async fn list(
 ) -> Result<Json<WeldPage>, AppError> {
     let section = sections::get(&state.db, &section_id)
         .await?
-        .ok_or_else(|| AppError::not_found(format!("section '{}' does not exist", clip(&section_id))))?;
+        .ok_or_else(|| {
+            AppError::not_found(format!("section '{}' does not exist", clip(&section_id)))
+        })?;
     let computed = state.config.speeds_for(section.line_speed_kmh);
     let speed_kmh = q.speed_kmh.unwrap_or(section.line_speed_kmh);
     if !computed.contains(&speed_kmh) {

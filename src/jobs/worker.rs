@@ -213,7 +213,7 @@ async fn process(
             // queued before either was claimed) share its one computation: both are finished
             // with it, and `finish` writes the results for the newer task only.
             let outcome = match (
-                by_id.remove(&t.measurement_id),
+                by_id.get(&t.measurement_id).cloned(),
                 inputs.get(&t.measurement_id),
             ) {
                 (Some(Ok(c)), _) => Outcome::Done(c),
