@@ -179,7 +179,8 @@ paths:
       summary: Upload a batch of measurements (ingest).
       description: |
         A batch is atomic: every measurement is stored, or none and the answer lists every bad item
-        (`index` for JSON, `row` for CSV/RAILPROF) with its reason. `measurement_id` is the client's
+        (`index` for JSON, `row` for CSV/RAILPROF) with its reason (at most 10 000 entries; `detail`
+        gives the full count). `measurement_id` is the client's
         key: sending the same measurement again is a no-op success (listed in `duplicate_ids`);
         the same id with other content is 409.
 
@@ -281,7 +282,7 @@ paths:
       summary: Force, wheel and rail time histories of one overpass, and the geometry (read).
       operationId: getHistory
       parameters:
-        - {name: speed_kmh, in: query, required: true, schema: {type: number, minimum: 10, maximum: 400}}
+        - {name: speed_kmh, in: query, required: true, description: 'Any speed in 10–400 km/h, not only the computed set: the history is computed on demand.', schema: {type: number, minimum: 10, maximum: 400}}
         - {name: direction, in: query, required: false, schema: {type: string, enum: [forward, reverse], default: forward}}
         - {name: points, in: query, required: false, schema: {type: integer, minimum: 2, maximum: 20000, default: 1000}}
       responses:
@@ -342,6 +343,7 @@ paths:
         '400': {$ref: '#/components/responses/Problem'}
         '401': {$ref: '#/components/responses/Problem'}
         '403': {$ref: '#/components/responses/Problem'}
+        '413': {$ref: '#/components/responses/Problem'}
         '415': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
   /api/v1/tokens/{token_id}:

@@ -1,14 +1,19 @@
 //! Benchmark: the statistics of one section of 100 000 welds (goal: answered in < 200 ms).
 //!
 //! `cargo bench --bench statistics [-- WELDS]` prints one JSON object with the median and
-//! minimum of several runs of: the pure computation (`weldforce::stats`), the SQL load of the
-//! population, and the whole endpoint `GET /api/v1/sections/{id}/statistics` through the real
-//! router on a real SQLite file.
+//! minimum of several runs of: the pure computation (`weldforce::stats`), the load of the
+//! population from the compact form (`population::load_compact`, what the endpoint uses) and
+//! from the `results` table (the reference loaders), and the whole endpoint
+//! `GET /api/v1/sections/{id}/statistics` through the real router on a real SQLite file,
+//! uncached (cache cleared before each request) and cached.
 //!
 //! The database is filled directly by SQL, not through the engine: computing 100 000 welds at
 //! 5 speeds and 2 directions would take minutes and is not what is measured here. Geometry is
 //! real (synthetic profiles of `weldforce::synth`, 201 samples, the real heights BLOB), and the
-//! results follow F = 0.19·V·θ with ±20 % scatter, 5 speeds × 2 directions per weld.
+//! results follow F = 0.19·V·θ with ±20 % scatter, 5 speeds × 2 directions per weld; their
+//! compact form is written by `population::backfill_compact_forces`, the start-up step that
+//! also serves databases from before migration 0002 (a reused database from before it is
+//! backfilled while opening: see `open_s`).
 
 use http_body_util::BodyExt;
 use std::time::Instant;
@@ -39,11 +44,17 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let keep = std::env::var_os("WELDFORCE_BENCH_DB").map(std::path::PathBuf::from);
     let reuse = keep.as_ref().is_some_and(|p| p.exists());
     let db_path = keep.unwrap_or_else(|| dir.path().join("bench.db"));
+    let t_open = Instant::now();
     let state = weldforce::api::test_state(&db_path).await?;
+    let open_s = t_open.elapsed().as_secs_f64();
     let token = weldforce::api::create_token(&state, Scope::Read).await?;
     let t_fill = Instant::now();
+    let mut backfill_s = 0.0;
     if !reuse {
         fill(&state, welds).await?;
+        let t = Instant::now();
+        population::backfill_compact_forces(&state.db).await?;
+        backfill_s = t.elapsed().as_secs_f64();
     }
     let fill_s = t_fill.elapsed().as_secs_f64();
 
@@ -55,7 +66,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let uri = format!("/api/v1/sections/{SECTION}/statistics");
     let (mut load, mut pure, mut cold, mut warm, mut fprint) =
         (vec![], vec![], vec![], vec![], vec![]);
-    let mut load_rows = vec![];
+    let (mut load_pivot, mut load_rows) = (vec![], vec![]);
     let mut body_bytes = 0usize;
     let mut gamma = None;
     let get = |app: axum::Router| {
@@ -87,14 +98,20 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         population::fingerprint(&state.db, &filter).await?;
         fprint.push(ms(t));
         let t = Instant::now();
-        let pop =
-            population::load_with_speeds(&state.db, &filter, &state.config.speeds_kmh).await?;
+        let pop = population::load_compact(&state.db, &filter).await?;
         load.push(ms(t));
-        if load_rows.len() < 3 {
+        assert!(pop.compact, "the compact form must be complete");
+        if load_rows.len() < 2 {
+            // The reference loaders (seconds at this size): a few runs only.
+            let t = Instant::now();
+            let pivot =
+                population::load_with_speeds(&state.db, &filter, &state.config.speeds_kmh).await?;
+            load_pivot.push(ms(t));
             let t = Instant::now();
             let rows = population::load(&state.db, &filter).await?;
             load_rows.push(ms(t));
-            assert_eq!(rows.input, pop.input, "both load paths must agree");
+            assert_eq!(pivot.input, pop.input, "the load paths must agree");
+            assert_eq!(rows.input, pop.input, "the load paths must agree");
         }
         let t = Instant::now();
         let s = state
@@ -142,9 +159,12 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         "runs": runs,
         "threads": state.compute.threads(),
         "fill_s": fill_s,
+        "backfill_s": backfill_s,
+        "open_s": open_s,
         "pure_compute_ms": stat(&pure),
-        "sql_load_ms": stat(&load),
-        "sql_load_one_row_per_result_ms": stat(&load_rows),
+        "load_compact_ms": stat(&load),
+        "load_results_pivoted_ms": stat(&load_pivot),
+        "load_results_one_row_per_result_ms": stat(&load_rows),
         "fingerprint_ms": stat(&fprint),
         "endpoint_uncached_ms": stat(&cold),
         "endpoint_cached_ms": stat(&warm),

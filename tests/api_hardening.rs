@@ -461,6 +461,11 @@ fn bad_cases() -> Vec<Case> {
         case("token: missing scope", "POST", "/api/v1/tokens", Admin, JSON, r#"{"name":"x"}"#, 422),
         case("token: unknown field", "POST", "/api/v1/tokens", Admin, JSON, r#"{"scope":"read","expires":"never"}"#, 422),
         case("token: long name", "POST", "/api/v1/tokens", Admin, JSON, format!(r#"{{"scope":"read","name":"{}"}}"#, "n".repeat(201)), 422),
+        case("welds: misspelt filter", "GET", "/api/v1/sections/S1/welds?force_gt=50", Read, None, "", 400),
+        case("sections: unknown parameter", "GET", "/api/v1/sections?page=2", Read, None, "", 400),
+        case("history: misspelt speed", "GET", "/api/v1/measurements/m-0/history?speed=140", Read, None, "", 400),
+        case("RAILPROF with a misspelt parameter", "POST", &format!("{UP}?measurement_id=r4&weld_id=w&measured_at=2026-01-01T00:00:00Z&rail_sid=left"), Ingest, TEXT, railprof(), 400),
+        case("token: body over the limit", "POST", "/api/v1/tokens", Admin, JSON, vec![b' '; BODY_LIMIT + 1], 413),
         case("token: revoke unknown", "DELETE", "/api/v1/tokens/0000", Admin, None, "", 404),
         // --- routing -------------------------------------------------------------------
         case("unknown route", "GET", "/api/v1/nothing", Read, None, "", 404),
@@ -1095,6 +1100,18 @@ async fn a_change_queued_before_the_first_computation_ends_with_the_new_paramete
         .await
         .unwrap();
     assert_eq!(n, 4 * 12);
+    // Workers write results with synchronous = NORMAL on their connection and must hand it
+    // back at FULL: every pooled connection syncs uploads to disk.
+    let mut held = Vec::new();
+    for _ in 0..state.db.size() {
+        let mut c = state.db.acquire().await.unwrap();
+        let (sync,): (i64,) = sqlx::query_as("PRAGMA synchronous")
+            .fetch_one(&mut *c)
+            .await
+            .unwrap();
+        assert_eq!(sync, 2, "a pooled connection is not at synchronous = FULL");
+        held.push(c);
+    }
 }
 
 /// A database kept locked by another writer beyond the busy timeout: the upload is refused

@@ -172,9 +172,17 @@ fn batch(prefix: &str, from: usize, n: usize, seed: u64, measured_at: &str) -> V
     json!({ "measurements": items })
 }
 
-/// The two population loaders agree (pivoted by expected speeds, its fallback, one row per result).
+/// The population loaders agree (the compact form the endpoints read, pivoted by expected
+/// speeds, its fallback, one row per result), to the last bit and in the same weld order.
 async fn loaders_agree(state: &AppState, filter: &PopulationFilter) {
     let rows = population::load(&state.db, filter).await.unwrap();
+    let compact = population::load_compact(&state.db, filter).await.unwrap();
+    assert!(
+        compact.compact,
+        "every computed measurement has its compact form"
+    );
+    assert_eq!(compact.input, rows.input);
+    assert_eq!(compact.pending, rows.pending);
     let pivot = population::load_with_speeds(&state.db, filter, &state.config.speeds_kmh)
         .await
         .unwrap();
@@ -551,4 +559,112 @@ async fn small_populations_and_bad_requests() {
         assert!(r.status == 400 || r.status == 422, "{q}: {}", r.status);
         problem(&r);
     }
+}
+
+/// The compact form follows recomputations (PATCH of a section), is rebuilt by the start-up
+/// backfill when missing (databases from before migration 0002), and a computed measurement
+/// without it makes the loader fall back to the results table rather than drop its forces.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn compact_forces_follow_recomputation_and_backfill() {
+    let app = App::new().await;
+    app.section("P", 100.0).await;
+    let workers = weldforce::jobs::start_workers(&app.state);
+    app.upload_and_wait("P", &batch("p", 0, 8, 11, "2026-03-01T10:00:00Z"))
+        .await;
+    let filter = PopulationFilter::default();
+    loaders_agree(&app.state, &filter).await;
+    let speeds = |p: &population::Population| -> Vec<f64> {
+        p.input.speeds.iter().map(|c| c.speed_kmh).collect()
+    };
+    let before = population::load_compact(&app.state.db, &filter)
+        .await
+        .unwrap();
+    assert_eq!(
+        speeds(&before),
+        vec![40.0, 80.0, 100.0, 140.0, 200.0, 300.0]
+    );
+
+    // A new line speed and vehicle: every weld recomputed, the old line speed's results gone.
+    let r = app
+        .req(
+            "PATCH",
+            "/api/v1/sections/P",
+            Some(&app.admin),
+            Some(&json!({"line_speed_kmh": 160, "vehicle": {"wheel_mass_kg": 1200}})),
+        )
+        .await;
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let job = r.json()["recompute_job_id"].as_str().unwrap().to_string();
+    let start = Instant::now();
+    while app.get(&format!("/api/v1/jobs/{job}")).await.json()["status"] != "succeeded" {
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "recompute did not finish"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let after = population::load_compact(&app.state.db, &filter)
+        .await
+        .unwrap();
+    assert!(after.compact);
+    assert_eq!(speeds(&after), vec![40.0, 80.0, 140.0, 160.0, 200.0, 300.0]);
+    assert_ne!(
+        after.input.speeds[0].forward_kn, before.input.speeds[0].forward_kn,
+        "forces of the new wheel mass"
+    );
+    loaders_agree(&app.state, &filter).await;
+    let (rows,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM measurement_forces")
+        .fetch_one(&app.state.db)
+        .await
+        .unwrap();
+    assert_eq!(rows, 8, "one compact row per measurement, overwritten");
+    workers.shutdown(Duration::from_secs(10)).await;
+
+    // Half the compact rows lost (as in a database from before migration 0002): the loader
+    // answers from the results table, and the backfill restores exactly what was there.
+    let full: Vec<(String, Vec<u8>)> =
+        sqlx::query_as("SELECT measurement_id, forces FROM measurement_forces ORDER BY 1")
+            .fetch_all(&app.state.db)
+            .await
+            .unwrap();
+    sqlx::query("DELETE FROM measurement_forces WHERE measurement_id LIKE 'p-1%' OR measurement_id LIKE 'p-3%' OR measurement_id LIKE 'p-5%' OR measurement_id LIKE 'p-7%'")
+        .execute(&app.state.db)
+        .await
+        .unwrap();
+    let partial = population::load_compact(&app.state.db, &filter)
+        .await
+        .unwrap();
+    assert!(!partial.compact, "fell back to the results table");
+    assert_eq!(partial.input, after.input);
+    let written = population::backfill_compact_forces(&app.state.db)
+        .await
+        .unwrap();
+    assert_eq!(written, 4);
+    let again: Vec<(String, Vec<u8>)> =
+        sqlx::query_as("SELECT measurement_id, forces FROM measurement_forces ORDER BY 1")
+            .fetch_all(&app.state.db)
+            .await
+            .unwrap();
+    assert_eq!(again, full);
+    assert_eq!(
+        population::backfill_compact_forces(&app.state.db)
+            .await
+            .unwrap(),
+        0
+    );
+    let restored = population::load_compact(&app.state.db, &filter)
+        .await
+        .unwrap();
+    assert!(restored.compact);
+    assert_eq!(restored.input, after.input);
+    // The stored layout: 17 bytes per result, speed f64 LE | direction u8 | force f64 LE.
+    let decoded = population::decode_forces(&full[0].1).unwrap();
+    assert_eq!(
+        decoded.len() * population::FORCE_RECORD_BYTES,
+        full[0].1.len()
+    );
+    assert_eq!(population::encode_forces(&decoded), full[0].1);
+    assert_eq!((decoded[0].0, decoded[0].1), (40.0, true));
+    assert_eq!((decoded[1].0, decoded[1].1), (40.0, false));
+    assert!(population::decode_forces(&full[0].1[1..]).is_err());
 }

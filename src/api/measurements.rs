@@ -62,6 +62,8 @@ struct TypedBatchIn {
 
 /// Query parameters of a RAILPROF (`text/plain`) upload: the metadata of its one measurement.
 #[derive(Debug, Deserialize, Default)]
+// A misspelt filter or parameter must not be silently ignored.
+#[serde(deny_unknown_fields)]
 pub struct UploadQuery {
     measurement_id: Option<String>,
     weld_id: Option<String>,
@@ -709,7 +711,10 @@ pub async fn get_one(
     _auth: RequireRead,
     ApiPath(measurement_id): ApiPath<String>,
 ) -> Result<Json<MeasurementOut>, AppError> {
-    let meta = measurements::get_meta(&state.db, &measurement_id)
+    // One read transaction: the metadata, the task state and the results of one snapshot
+    // (never "queued" next to results a worker committed in between).
+    let mut tx = state.db.begin().await?;
+    let meta = measurements::get_meta(&mut *tx, &measurement_id)
         .await?
         .ok_or_else(|| {
             AppError::not_found(format!(
@@ -717,8 +722,9 @@ pub async fn get_one(
                 clip(&measurement_id)
             ))
         })?;
-    let task = queue::latest_task(&state.db, &measurement_id).await?;
-    let results = results::for_measurement(&state.db, &measurement_id).await?;
+    let task = queue::latest_task(&mut *tx, &measurement_id).await?;
+    let results = results::for_measurement(&mut *tx, &measurement_id).await?;
+    tx.commit().await?;
     let (job_id, status, error) = match task {
         Some((job, s, err)) => {
             let status = if s == "done" {
@@ -742,6 +748,8 @@ pub async fn get_one(
 
 /// Query of the history endpoint.
 #[derive(Debug, Deserialize)]
+// A misspelt filter or parameter must not be silently ignored.
+#[serde(deny_unknown_fields)]
 pub struct HistoryQuery {
     speed_kmh: Option<f64>,
     direction: Option<String>,

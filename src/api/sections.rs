@@ -123,6 +123,8 @@ pub struct SectionPatched {
 
 /// Query of the section list.
 #[derive(Debug, Deserialize)]
+// A misspelt filter or parameter must not be silently ignored.
+#[serde(deny_unknown_fields)]
 pub struct ListQuery {
     limit: Option<i64>,
     cursor: Option<String>,

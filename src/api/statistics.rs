@@ -212,7 +212,7 @@ pub async fn compute_statistics(
     state: &AppState,
     filter: &PopulationFilter,
 ) -> Result<StatisticsResponse, AppError> {
-    let pop = population::load_with_speeds(&state.db, filter, &state.config.speeds_kmh).await?;
+    let pop = population::load_compact(&state.db, filter).await?;
     let input = pop.input;
     let statistics = state
         .compute

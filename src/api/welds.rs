@@ -10,6 +10,8 @@ use serde::{Deserialize, Serialize};
 
 /// Query of the weld list.
 #[derive(Debug, Deserialize)]
+// A misspelt filter or parameter must not be silently ignored.
+#[serde(deny_unknown_fields)]
 pub struct WeldListQuery {
     speed_kmh: Option<f64>,
     sort: Option<String>,

@@ -190,8 +190,35 @@ pub async fn finish(
     outcomes: &[(Claimed, Outcome)],
     max_attempts: u32,
 ) -> Result<usize, StoreError> {
+    // Results can always be computed again from the stored measurements, so their commits
+    // need not wait for the disk: WAL + NORMAL stays consistent after a power loss and may
+    // only lose the latest commits, whose tasks are then still `running` and are reaped and
+    // computed again. Uploads (the data nobody can recompute) keep the pool's FULL.
+    let mut conn = pool.acquire().await?;
+    sqlx::query("PRAGMA synchronous = NORMAL")
+        .execute(&mut *conn)
+        .await?;
+    let r = finish_on(&mut conn, owner, outcomes, max_attempts).await;
+    if sqlx::query("PRAGMA synchronous = FULL")
+        .execute(&mut *conn)
+        .await
+        .is_err()
+    {
+        // Never hand a NORMAL connection back to the pool.
+        conn.close_on_drop();
+    }
+    r
+}
+
+async fn finish_on(
+    conn: &mut SqliteConnection,
+    owner: &str,
+    outcomes: &[(Claimed, Outcome)],
+    max_attempts: u32,
+) -> Result<usize, StoreError> {
+    use sqlx::Connection;
     let now = now_text();
-    let mut tx = crate::store::begin_write(pool).await?;
+    let mut tx = conn.begin_with("BEGIN IMMEDIATE").await?;
     let mut per_job: BTreeMap<String, (i64, i64)> = BTreeMap::new();
     let mut computed: Vec<&Computed> = Vec::new();
     for (task, outcome) in outcomes {
@@ -358,8 +385,8 @@ pub async fn get_job(pool: &SqlitePool, job_id: &str) -> Result<Option<JobInfo>,
 }
 
 /// The latest task of a measurement: (job_id, task status, last error).
-pub async fn latest_task(
-    pool: &SqlitePool,
+pub async fn latest_task<'e, E: sqlx::Executor<'e, Database = Sqlite>>(
+    db: E,
     measurement_id: &str,
 ) -> Result<Option<(String, String, Option<String>)>, StoreError> {
     Ok(sqlx::query_as(
@@ -367,7 +394,7 @@ pub async fn latest_task(
          ORDER BY task_id DESC LIMIT 1",
     )
     .bind(measurement_id)
-    .fetch_optional(pool)
+    .fetch_optional(db)
     .await?)
 }
 

@@ -135,15 +135,15 @@ pub async fn insert_many(
 }
 
 /// Metadata of one measurement.
-pub async fn get_meta(
-    pool: &SqlitePool,
+pub async fn get_meta<'e, E: sqlx::Executor<'e, Database = Sqlite>>(
+    db: E,
     measurement_id: &str,
 ) -> Result<Option<MeasurementMeta>, StoreError> {
     Ok(sqlx::query_as(&format!(
         "SELECT {META_COLUMNS} FROM measurements WHERE measurement_id = ?"
     ))
     .bind(measurement_id)
-    .fetch_optional(pool)
+    .fetch_optional(db)
     .await?)
 }
 

@@ -52,6 +52,7 @@ pub async fn open(path: &Path, max_connections: u32) -> Result<SqlitePool, Store
         .connect_with(opts)
         .await?;
     MIGRATOR.run(&pool).await?;
+    population::backfill_compact_forces(&pool).await?;
     Ok(pool)
 }
 

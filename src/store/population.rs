@@ -1,11 +1,16 @@
 //! Loads a weld population for the statistics: the latest measurement of every weld of a
 //! section, of a list of sections or of the whole network, optionally only measurements taken
 //! within a date range, with every stored result of those measurements.
+//!
+//! The service reads the compact form `measurement_forces` (migration 0002: one BLOB of
+//! (speed, direction, max abs force) per computed measurement, written with the results) with
+//! [`load_compact`]; [`load`] and [`load_with_speeds`] read the `results` table itself and are
+//! the reference the compact path is tested against.
 
 use super::StoreError;
 use crate::stats::{PopulationInput, SpeedColumn};
 use futures_util::TryStreamExt;
-use sqlx::{QueryBuilder, Row, Sqlite, SqlitePool};
+use sqlx::{Connection, QueryBuilder, Row, Sqlite, SqliteConnection, SqlitePool};
 use std::collections::HashMap;
 
 /// Which welds form the population.
@@ -26,8 +31,11 @@ pub struct Population {
     pub input: PopulationInput,
     /// Latest measurements whose results are not written yet (queued or failed).
     pub pending: usize,
-    /// True when loaded one row per weld (pivoted by speed), false when one row per result.
+    /// True when loaded one row per weld (pivoted by speed, or the compact form), false when
+    /// one row per result.
     pub pivoted: bool,
+    /// True when loaded from the compact form (`measurement_forces`).
+    pub compact: bool,
 }
 
 /// Pushes `WHERE ...` of the filter on `measurements` (aliased `m`).
@@ -154,6 +162,7 @@ pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population,
         },
         pending,
         pivoted: false,
+        compact: false,
     })
 }
 
@@ -265,6 +274,7 @@ pub async fn load_with_speeds(
         },
         pending,
         pivoted: true,
+        compact: false,
     })
 }
 
@@ -350,4 +360,499 @@ pub async fn network_gamma(pool: &SqlitePool) -> Result<(usize, Option<f64>), St
         .then(|| sxy / sxx)
         .filter(|g| g.is_finite() && *g > 0.0);
     Ok((usize::try_from(welds).unwrap_or(0), gamma))
+}
+
+/// Bytes per result in `measurement_forces.forces`: speed_kmh f64 LE, direction u8
+/// (0 forward, 1 reverse), max_abs_force_kn f64 LE (migrations/0002_measurement_forces.sql).
+pub const FORCE_RECORD_BYTES: usize = 17;
+
+/// One result in the compact form: (speed km/h, forward?, max abs force kN).
+pub type CompactForce = (f64, bool, f64);
+
+/// Encodes results as a `measurement_forces.forces` BLOB.
+pub fn encode_forces(forces: &[CompactForce]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(forces.len() * FORCE_RECORD_BYTES);
+    for (speed, forward, force) in forces {
+        out.extend_from_slice(&speed.to_le_bytes());
+        out.push(if *forward { 0 } else { 1 });
+        out.extend_from_slice(&force.to_le_bytes());
+    }
+    out
+}
+
+fn f64_le(b: &[u8]) -> f64 {
+    let mut a = [0u8; 8];
+    a.copy_from_slice(&b[..8]);
+    f64::from_le_bytes(a)
+}
+
+/// Decodes a `measurement_forces.forces` BLOB, appending to `out`.
+fn decode_into(blob: &[u8], out: &mut Vec<CompactForce>) -> Result<(), StoreError> {
+    if !blob.len().is_multiple_of(FORCE_RECORD_BYTES) {
+        return Err(StoreError::Corrupt(format!(
+            "forces blob of {} bytes is not a multiple of {FORCE_RECORD_BYTES}",
+            blob.len()
+        )));
+    }
+    for r in blob.chunks_exact(FORCE_RECORD_BYTES) {
+        let forward = match r[8] {
+            0 => true,
+            1 => false,
+            d => {
+                return Err(StoreError::Corrupt(format!(
+                    "forces blob direction byte {d}"
+                )))
+            }
+        };
+        out.push((f64_le(&r[..8]), forward, f64_le(&r[9..])));
+    }
+    Ok(())
+}
+
+/// Decodes a `measurement_forces.forces` BLOB.
+pub fn decode_forces(blob: &[u8]) -> Result<Vec<CompactForce>, StoreError> {
+    let mut out = Vec::with_capacity(blob.len() / FORCE_RECORD_BYTES);
+    decode_into(blob, &mut out)?;
+    Ok(out)
+}
+
+/// Measurements per statement of [`write_compact_forces`].
+const COMPACT_CHUNK: usize = 200;
+
+/// Writes (upserts) the compact form of the given measurements from their stored results, on
+/// `conn`: the transaction that has just written those results, so both always agree (a
+/// recomputation overwrites it). A measurement without results gets an empty BLOB; unknown
+/// ids are skipped.
+pub async fn write_compact_forces<'a>(
+    conn: &mut SqliteConnection,
+    measurement_ids: impl IntoIterator<Item = &'a str>,
+) -> Result<(), StoreError> {
+    let mut ids: Vec<&str> = measurement_ids.into_iter().collect();
+    // One upsert may not touch a row twice.
+    ids.sort_unstable();
+    ids.dedup();
+    for chunk in ids.chunks(COMPACT_CHUNK) {
+        let mut qb = QueryBuilder::<Sqlite>::new(
+            "SELECT measurement_id, speed_kmh, direction = 'forward', max_abs_force_kn \
+             FROM results WHERE measurement_id IN (",
+        );
+        let mut sep = qb.separated(", ");
+        for id in chunk {
+            sep.push_bind(*id);
+        }
+        qb.push(") ORDER BY measurement_id, speed_kmh, direction");
+        let rows: Vec<(String, f64, bool, f64)> = qb.build_query_as().fetch_all(&mut *conn).await?;
+        let mut by_id: HashMap<&str, Vec<CompactForce>> =
+            chunk.iter().map(|id| (*id, Vec::new())).collect();
+        for (id, speed, forward, force) in &rows {
+            if let Some(v) = by_id.get_mut(id.as_str()) {
+                v.push((*speed, *forward, *force));
+            }
+        }
+        let blobs: Vec<(&str, Vec<u8>)> = chunk
+            .iter()
+            .map(|id| {
+                (
+                    *id,
+                    by_id.get(id).map(|v| encode_forces(v)).unwrap_or_default(),
+                )
+            })
+            .collect();
+        let mut qb = QueryBuilder::<Sqlite>::new(
+            "INSERT INTO measurement_forces (measurement_id, section_id, weld_id, measured_at, \
+             max_abs_inclination_mrad, forces) \
+             SELECT m.measurement_id, m.section_id, m.weld_id, m.measured_at, \
+             m.max_abs_inclination_mrad, v.column2 FROM (",
+        );
+        qb.push_values(blobs, |mut b, (id, blob)| {
+            b.push_bind(id).push_bind(blob);
+        });
+        // `WHERE true`: an upsert's SELECT with a join needs a WHERE to parse unambiguously.
+        qb.push(
+            ") AS v JOIN measurements m ON m.measurement_id = v.column1 WHERE true \
+             ON CONFLICT (measurement_id) DO UPDATE SET section_id = excluded.section_id, \
+             weld_id = excluded.weld_id, measured_at = excluded.measured_at, \
+             max_abs_inclination_mrad = excluded.max_abs_inclination_mrad, \
+             forces = excluded.forces",
+        );
+        qb.build().execute(&mut *conn).await?;
+    }
+    Ok(())
+}
+
+/// Measurements per transaction of [`backfill_compact_forces`].
+const BACKFILL_CHUNK: usize = 2000;
+
+/// One-time step at start-up: writes the compact form of every computed measurement that has
+/// none (databases from before migration 0002; SQL cannot write the f64 bytes itself).
+/// Returns how many were written. Cheap when there is nothing to do (an index scan).
+pub async fn backfill_compact_forces(pool: &SqlitePool) -> Result<usize, StoreError> {
+    let ids: Vec<(String,)> = sqlx::query_as(
+        "SELECT m.measurement_id FROM measurements m INDEXED BY measurements_latest \
+         WHERE m.computed_at IS NOT NULL AND NOT EXISTS \
+         (SELECT 1 FROM measurement_forces f WHERE f.measurement_id = m.measurement_id)",
+    )
+    .fetch_all(pool)
+    .await?;
+    for chunk in ids.chunks(BACKFILL_CHUNK) {
+        let mut tx = super::begin_write(pool).await?;
+        write_compact_forces(&mut tx, chunk.iter().map(|(id,)| id.as_str())).await?;
+        tx.commit().await?;
+    }
+    Ok(ids.len())
+}
+
+/// One weld as scanned: measurement rowid, inclination, pending, its range in the forces.
+struct ScannedWeld {
+    rowid: i64,
+    inc: f64,
+    pending: bool,
+    forces: std::ops::Range<usize>,
+}
+
+/// What [`raw::scan`] reads: the latest measurement of every weld and the forces of all.
+#[derive(Default)]
+struct Scanned {
+    welds: Vec<ScannedWeld>,
+    forces: Vec<CompactForce>,
+}
+
+/// The `WHERE` of the filter on a table with `section_id` and `measured_at`, and its binds.
+fn filter_sql(f: &PopulationFilter) -> (String, Vec<&str>) {
+    let mut sql = String::from(" WHERE 1 = 1");
+    let mut binds: Vec<&str> = Vec::new();
+    if !f.section_ids.is_empty() {
+        sql.push_str(" AND section_id IN (");
+        sql.push_str(&vec!["?"; f.section_ids.len()].join(", "));
+        sql.push(')');
+        binds.extend(f.section_ids.iter().map(String::as_str));
+    }
+    if let Some(from) = &f.measured_from {
+        sql.push_str(" AND measured_at >= ?");
+        binds.push(from);
+    }
+    if let Some(to) = &f.measured_to {
+        sql.push_str(" AND measured_at <= ?");
+        binds.push(to);
+    }
+    (sql, binds)
+}
+
+/// Loads the population (as [`load`], the same `PopulationInput` to the last bit) from the
+/// compact form, for the endpoints: the covering index `measurements_latest` and
+/// `measurement_forces`, both in (section, weld, measured_at, measurement_id) order, are scanned
+/// side by side in one read transaction and merged here, keeping the last measurement of each
+/// weld. Rows are stepped through the SQLite C API on the locked pooled connection (sqlx costs
+/// about 2 µs per row, ten times SQLite's own scan), on a blocking thread.
+///
+/// Falls back to [`load`] if a computed measurement has no compact form (not expected:
+/// results are only written by `results::write`, which writes it, and start-up backfills).
+pub async fn load_compact(
+    pool: &SqlitePool,
+    f: &PopulationFilter,
+) -> Result<Population, StoreError> {
+    let mut conn = pool.acquire().await?;
+    let filter = f.clone();
+    let rt = tokio::runtime::Handle::current();
+    let scanned = tokio::task::spawn_blocking(move || {
+        rt.block_on(async move {
+            let mut tx = conn.begin().await?;
+            let scanned = {
+                let mut handle = tx.lock_handle().await?;
+                raw::scan(&mut handle, &filter)
+            };
+            tx.rollback().await?;
+            scanned
+        })
+    })
+    .await
+    .map_err(|_| StoreError::Db(sqlx::Error::WorkerCrashed))??;
+    match scanned {
+        Some(s) => Ok(assemble(s)),
+        None => {
+            tracing::warn!("computed measurement without compact forces: reading results");
+            load(pool, f).await
+        }
+    }
+}
+
+/// Columns of the scanned welds, in rowid order like [`load`].
+fn assemble(s: Scanned) -> Population {
+    let mut welds = s.welds;
+    welds.sort_unstable_by_key(|w| w.rowid);
+    let n = welds.len();
+    let mut cols: Vec<SpeedColumn> = Vec::new();
+    let mut index: HashMap<u64, usize> = HashMap::new();
+    let mut inc = Vec::with_capacity(n);
+    let mut pending = 0usize;
+    for (i, w) in welds.iter().enumerate() {
+        inc.push(w.inc);
+        pending += usize::from(w.pending);
+        // Every weld stores the same speeds in the same order: try the next column first.
+        let mut hint = 0usize;
+        for &(speed, forward, force) in &s.forces[w.forces.clone()] {
+            let key = speed.to_bits();
+            let c = if cols.get(hint).is_some_and(|c| c.speed_kmh.to_bits() == key) {
+                hint
+            } else if let Some(&c) = index.get(&key) {
+                c
+            } else {
+                index.insert(key, cols.len());
+                cols.push(SpeedColumn {
+                    speed_kmh: speed,
+                    forward_kn: vec![None; n],
+                    reverse_kn: vec![None; n],
+                });
+                cols.len() - 1
+            };
+            if forward {
+                cols[c].forward_kn[i] = Some(force);
+                hint = c;
+            } else {
+                cols[c].reverse_kn[i] = Some(force);
+                hint = c + 1;
+            }
+        }
+    }
+    cols.sort_by(|a, b| a.speed_kmh.total_cmp(&b.speed_kmh));
+    Population {
+        input: PopulationInput {
+            inclinations_mrad: inc,
+            speeds: cols,
+        },
+        pending,
+        pivoted: true,
+        compact: true,
+    }
+}
+
+/// Statement stepping through the SQLite C API on a connection locked out of sqlx.
+mod raw {
+    use super::{decode_into, filter_sql, PopulationFilter, Scanned, ScannedWeld, StoreError};
+    use libsqlite3_sys as ffi;
+    use sqlx::sqlite::LockedSqliteHandle;
+    use std::cmp::Ordering;
+    use std::ffi::{c_int, CStr};
+    use std::ptr::NonNull;
+
+    fn error(db: NonNull<ffi::sqlite3>, what: &str) -> StoreError {
+        // SAFETY: `db` is the open handle of a locked connection; errmsg returns a
+        // NUL-terminated string owned by SQLite, copied here before any other call.
+        let msg = unsafe { CStr::from_ptr(ffi::sqlite3_errmsg(db.as_ptr())) }
+            .to_string_lossy()
+            .into_owned();
+        StoreError::Db(sqlx::Error::Protocol(format!("sqlite {what}: {msg}")))
+    }
+
+    fn too_long(what: &str) -> StoreError {
+        StoreError::Db(sqlx::Error::Protocol(format!("{what} too long for SQLite")))
+    }
+
+    /// A prepared statement, finalized on drop. Statements live only inside [`scan`], which
+    /// holds the connection's lock (`&mut LockedSqliteHandle`) throughout.
+    struct Stmt {
+        db: NonNull<ffi::sqlite3>,
+        stmt: NonNull<ffi::sqlite3_stmt>,
+    }
+
+    impl Stmt {
+        fn prepare(
+            db: NonNull<ffi::sqlite3>,
+            sql: &str,
+            binds: &[&str],
+        ) -> Result<Self, StoreError> {
+            let len = c_int::try_from(sql.len()).map_err(|_| too_long("statement"))?;
+            let mut stmt = std::ptr::null_mut();
+            // SAFETY: valid handle; `sql` is valid for `len` bytes during the call (SQLite
+            // copies what it needs); `stmt` receives the new statement or null.
+            let rc = unsafe {
+                ffi::sqlite3_prepare_v2(
+                    db.as_ptr(),
+                    sql.as_ptr().cast(),
+                    len,
+                    &mut stmt,
+                    std::ptr::null_mut(),
+                )
+            };
+            let stmt = match NonNull::new(stmt) {
+                Some(s) if rc == ffi::SQLITE_OK => s,
+                Some(s) => {
+                    // SAFETY: a statement SQLite returned, finalized once.
+                    unsafe { ffi::sqlite3_finalize(s.as_ptr()) };
+                    return Err(error(db, "prepare"));
+                }
+                None => return Err(error(db, "prepare")),
+            };
+            let s = Stmt { db, stmt };
+            for (i, b) in binds.iter().enumerate() {
+                let n = c_int::try_from(b.len()).map_err(|_| too_long("parameter"))?;
+                let idx = c_int::try_from(i + 1).map_err(|_| too_long("parameter list"))?;
+                // SAFETY: valid statement; SQLITE_TRANSIENT makes SQLite copy the bytes
+                // before returning.
+                let rc = unsafe {
+                    ffi::sqlite3_bind_text(
+                        s.stmt.as_ptr(),
+                        idx,
+                        b.as_ptr().cast(),
+                        n,
+                        ffi::SQLITE_TRANSIENT(),
+                    )
+                };
+                if rc != ffi::SQLITE_OK {
+                    return Err(error(db, "bind"));
+                }
+            }
+            Ok(s)
+        }
+
+        /// Advances to the next row; false when done.
+        fn step(&mut self) -> Result<bool, StoreError> {
+            // SAFETY: valid statement of the locked connection.
+            match unsafe { ffi::sqlite3_step(self.stmt.as_ptr()) } {
+                ffi::SQLITE_ROW => Ok(true),
+                ffi::SQLITE_DONE => Ok(false),
+                _ => Err(error(self.db, "step")),
+            }
+        }
+
+        /// Column `i` of the current row as bytes (TEXT or BLOB, empty for NULL), valid until
+        /// the next `step` (which needs `&mut self`, so the borrow ends first).
+        fn bytes(&self, i: c_int) -> &[u8] {
+            // SAFETY: called after a SQLITE_ROW step; blob-then-bytes is the documented order;
+            // the buffer is owned by the statement until the next step or finalize.
+            unsafe {
+                let p = ffi::sqlite3_column_blob(self.stmt.as_ptr(), i);
+                let n = ffi::sqlite3_column_bytes(self.stmt.as_ptr(), i);
+                match usize::try_from(n) {
+                    Ok(n) if n > 0 && !p.is_null() => std::slice::from_raw_parts(p.cast::<u8>(), n),
+                    _ => &[],
+                }
+            }
+        }
+
+        fn int64(&self, i: c_int) -> i64 {
+            // SAFETY: called after a SQLITE_ROW step.
+            unsafe { ffi::sqlite3_column_int64(self.stmt.as_ptr(), i) }
+        }
+
+        fn double(&self, i: c_int) -> f64 {
+            // SAFETY: called after a SQLITE_ROW step.
+            unsafe { ffi::sqlite3_column_double(self.stmt.as_ptr(), i) }
+        }
+
+        /// Columns 0..4 (section, weld, measured_at, measurement_id) against `key`.
+        fn cmp_key(&self, key: &[Vec<u8>; 4]) -> Ordering {
+            (0..4)
+                .map(|k| self.bytes(k as c_int).cmp(key[k].as_slice()))
+                .find(|o| o.is_ne())
+                .unwrap_or(Ordering::Equal)
+        }
+    }
+
+    impl Drop for Stmt {
+        fn drop(&mut self) {
+            // SAFETY: the statement is finalized exactly once, while the lock is held.
+            unsafe { ffi::sqlite3_finalize(self.stmt.as_ptr()) };
+        }
+    }
+
+    /// The latest measurement of the weld being scanned.
+    #[derive(Default)]
+    struct Current {
+        key: [Vec<u8>; 4],
+        rowid: i64,
+        inc: f64,
+        computed: bool,
+    }
+
+    /// Attaches the forces of `cur` (advancing `b` past older rows) and records the weld;
+    /// false when `cur` is computed but has no compact form.
+    fn finish(
+        cur: &Current,
+        b: &mut Stmt,
+        b_row: &mut bool,
+        out: &mut Scanned,
+    ) -> Result<bool, StoreError> {
+        let start = out.forces.len();
+        let mut found = false;
+        while *b_row {
+            match b.cmp_key(&cur.key) {
+                Ordering::Less => *b_row = b.step()?,
+                Ordering::Equal => {
+                    decode_into(b.bytes(4), &mut out.forces)?;
+                    found = true;
+                    *b_row = b.step()?;
+                    break;
+                }
+                Ordering::Greater => break,
+            }
+        }
+        if cur.computed && !found {
+            return Ok(false);
+        }
+        out.welds.push(ScannedWeld {
+            rowid: cur.rowid,
+            inc: cur.inc,
+            pending: !cur.computed,
+            forces: start..out.forces.len(),
+        });
+        Ok(true)
+    }
+
+    /// Scans the filtered population; `None` when a computed measurement has no compact form.
+    /// The caller holds a read transaction on the locked connection.
+    pub(super) fn scan(
+        handle: &mut LockedSqliteHandle<'_>,
+        f: &PopulationFilter,
+    ) -> Result<Option<Scanned>, StoreError> {
+        let db = handle.as_raw_handle();
+        let (filter, binds) = filter_sql(f);
+        const ORDER: &str = " ORDER BY section_id, weld_id, measured_at, measurement_id";
+        let mut a = Stmt::prepare(
+            db,
+            &format!(
+                "SELECT section_id, weld_id, measured_at, measurement_id, rowid, \
+                 max_abs_inclination_mrad, computed_at IS NOT NULL \
+                 FROM measurements INDEXED BY measurements_latest{filter}{ORDER}"
+            ),
+            &binds,
+        )?;
+        let mut b = Stmt::prepare(
+            db,
+            &format!(
+                "SELECT section_id, weld_id, measured_at, measurement_id, forces \
+                 FROM measurement_forces{filter}{ORDER}"
+            ),
+            &binds,
+        )?;
+        let mut out = Scanned::default();
+        let mut b_row = b.step()?;
+        let mut cur: Option<Current> = None;
+        while a.step()? {
+            let c = match cur.as_mut() {
+                // Same weld: this later measurement replaces the previous one.
+                Some(c) if a.bytes(0) == c.key[0] && a.bytes(1) == c.key[1] => c,
+                Some(c) => {
+                    if !finish(c, &mut b, &mut b_row, &mut out)? {
+                        return Ok(None);
+                    }
+                    c
+                }
+                None => cur.insert(Current::default()),
+            };
+            for (k, buf) in c.key.iter_mut().enumerate() {
+                buf.clear();
+                buf.extend_from_slice(a.bytes(k as c_int));
+            }
+            c.rowid = a.int64(4);
+            c.inc = a.double(5);
+            c.computed = a.int64(6) != 0;
+        }
+        if let Some(c) = &cur {
+            if !finish(c, &mut b, &mut b_row, &mut out)? {
+                return Ok(None);
+            }
+        }
+        Ok(Some(out))
+    }
 }

@@ -3,7 +3,7 @@
 use super::StoreError;
 use crate::analysis::{SpeedResult, WeldAnalysis};
 use crate::model::Direction;
-use sqlx::{QueryBuilder, Sqlite, SqliteConnection, SqlitePool};
+use sqlx::{QueryBuilder, Sqlite, SqliteConnection};
 
 /// Rows per multi-row upsert (13 columns each).
 const UPSERT_CHUNK: usize = 200;
@@ -116,6 +116,8 @@ pub async fn write(
         );
         qb.build().execute(&mut *conn).await?;
     }
+    super::population::write_compact_forces(conn, items.iter().map(|c| c.measurement_id.as_str()))
+        .await?;
     Ok(())
 }
 
@@ -135,8 +137,8 @@ struct ResultRow {
 }
 
 /// The stored results of one measurement, by speed then forward before reverse.
-pub async fn for_measurement(
-    pool: &SqlitePool,
+pub async fn for_measurement<'e, E: sqlx::Executor<'e, Database = Sqlite>>(
+    db: E,
     measurement_id: &str,
 ) -> Result<Vec<SpeedResult>, StoreError> {
     let rows: Vec<ResultRow> = sqlx::query_as(
@@ -145,7 +147,7 @@ pub async fn for_measurement(
          FROM results WHERE measurement_id = ? ORDER BY speed_kmh, direction",
     )
     .bind(measurement_id)
-    .fetch_all(pool)
+    .fetch_all(db)
     .await?;
     rows.into_iter()
         .map(|r| {
