@@ -533,7 +533,7 @@ paths:
       security: [{cookie: []}, {bearer: []}, {}]
       parameters:
         - {name: measurement_id, in: query, required: false, description: Which measurement of the weld; default the latest., schema: {type: string}}
-        - {name: speed_kmh, in: query, required: false, description: Speed of the force history; default the line speed., schema: {type: number, minimum: 5, maximum: 500}}
+        - {name: speed_kmh, in: query, required: false, description: Speed of the force history; default the line speed., schema: {type: number, minimum: 10, maximum: 400}}
         - {name: direction, in: query, required: false, schema: {type: string, enum: [forward, reverse], default: forward}}
       responses:
         '200': {$ref: '#/components/responses/Html'}
@@ -1186,7 +1186,7 @@ components:
       properties:
         section_id: {$ref: '#/components/schemas/Id'}
         name: {type: string, minLength: 1, maxLength: 200}
-        line_speed_kmh: {type: number, minimum: 5, maximum: 500}
+        line_speed_kmh: {type: number, minimum: 10, maximum: 400}
         rail: {type: string, enum: [54E1, 60E1], default: 54E1}
         track: {$ref: '#/components/schemas/TrackOverrides'}
         vehicle: {$ref: '#/components/schemas/VehicleOverrides'}
@@ -1195,7 +1195,7 @@ components:
       additionalProperties: false
       properties:
         name: {type: string, minLength: 1, maxLength: 200}
-        line_speed_kmh: {type: number, minimum: 5, maximum: 500}
+        line_speed_kmh: {type: number, minimum: 10, maximum: 400}
         rail: {type: string, enum: [54E1, 60E1]}
         track: {$ref: '#/components/schemas/TrackOverrides'}
         vehicle: {$ref: '#/components/schemas/VehicleOverrides'}

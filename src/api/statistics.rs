@@ -322,7 +322,7 @@ pub async fn statistics(
 type GammaCache = HashMap<std::path::PathBuf, (String, (usize, Option<f64>))>;
 
 /// The network's pooled γ, cached per database file under the network's fingerprint (the
-/// query joins every result of the network).
+/// network population is loaded for it).
 async fn cached_network_gamma(state: &AppState) -> Result<(usize, Option<f64>), AppError> {
     static CACHE: OnceLock<Mutex<GammaCache>> = OnceLock::new();
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));

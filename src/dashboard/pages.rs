@@ -1151,9 +1151,16 @@ pub(crate) async fn weld(
         Some(s) => s
             .parse::<f64>()
             .ok()
-            .filter(|v| v.is_finite() && (5.0..=500.0).contains(v))
+            .filter(|v| {
+                v.is_finite()
+                    && (crate::analysis::MIN_SPEED_KMH..=crate::analysis::MAX_SPEED_KMH).contains(v)
+            })
             .ok_or_else(|| {
-                PageError::BadRequest(format!("speed_kmh '{s}' is not a speed within 5–500 km/h"))
+                PageError::BadRequest(format!(
+                    "speed_kmh '{s}' is not a speed within {}–{} km/h",
+                    crate::analysis::MIN_SPEED_KMH,
+                    crate::analysis::MAX_SPEED_KMH
+                ))
             })?,
     };
     let direction = match param(&q, "direction") {

@@ -4,6 +4,7 @@
 
 use super::lognormal::{density, Density, LognormalFit};
 use super::{finite, kmh_to_mps, Outcome, Unit};
+use crate::analysis::{MAX_SPEED_KMH, MIN_SPEED_KMH};
 use serde::ser::{SerializeMap, Serializer};
 use serde::Serialize;
 use statrs::distribution::ContinuousCDF;
@@ -180,10 +181,13 @@ pub fn forecast(input: &ForecastInput) -> Result<Forecast, ForecastError> {
         problems.push(problem("speeds_kmh", "give 1 to 50 speeds"));
     }
     for (i, v) in input.speeds_kmh.iter().enumerate() {
-        if !(v.is_finite() && (5.0..=500.0).contains(v)) {
+        if !(v.is_finite() && (MIN_SPEED_KMH..=MAX_SPEED_KMH).contains(v)) {
             problems.push(problem(
                 "speeds_kmh",
-                format!("speed {} ({v}) must be within 5..=500 km/h", i + 1),
+                format!(
+                    "speed {} ({v}) must be within {MIN_SPEED_KMH}–{MAX_SPEED_KMH} km/h",
+                    i + 1
+                ),
             ));
         }
     }

@@ -61,12 +61,8 @@ fn push_filter(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
 /// `latest(mid, measurement_id, inc, computed)`: the one with the largest `measured_at`, ties
 /// broken by the largest `measurement_id` (the order of the weld list). `NOT EXISTS` on the
 /// (section_id, weld_id, measured_at) index is faster here than a window function.
-fn push_latest_cte(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter, materialized: bool) {
-    qb.push(if materialized {
-        "WITH latest AS MATERIALIZED ("
-    } else {
-        "WITH latest AS ("
-    });
+fn push_latest_cte(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
+    qb.push("WITH latest AS (");
     qb.push(
         "
             SELECT m.rowid AS mid, m.measurement_id, m.max_abs_inclination_mrad AS inc,
@@ -97,7 +93,7 @@ pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population,
     // Unordered (sorting a million result rows costs more than mapping them): each weld gets
     // the next index at its first row.
     let mut qb = QueryBuilder::<Sqlite>::new("");
-    push_latest_cte(&mut qb, f, false);
+    push_latest_cte(&mut qb, f);
     qb.push(
         "SELECT l.mid, l.inc, l.computed, r.speed_kmh, r.direction = 'forward' AS fwd, r.max_abs_force_kn
          FROM latest l LEFT JOIN results r ON r.measurement_id = l.measurement_id",
@@ -174,7 +170,8 @@ const MAX_PIVOT_SPEEDS: usize = 12;
 /// returns one row per weld with one column per speed and direction (primary-key lookups)
 /// instead of one row per result — a tenth of the rows to decode. If any weld has a result at
 /// another speed (the configuration changed since it was computed), it falls back to [`load`],
-/// so the answer is always the same.
+/// so the answer is always the same. (A reference path now: still ~1.8 s for 100 000 welds,
+/// against ~70 ms for [`load_compact`].)
 pub async fn load_with_speeds(
     pool: &SqlitePool,
     f: &PopulationFilter,
@@ -202,7 +199,7 @@ pub async fn load_with_speeds(
         return load(pool, f).await;
     }
     let mut qb = QueryBuilder::<Sqlite>::new("");
-    push_latest_cte(&mut qb, f, false);
+    push_latest_cte(&mut qb, f);
     qb.push(
         "SELECT l.mid, l.inc, l.computed,
                 (SELECT COUNT(*) FROM results r WHERE r.measurement_id = l.measurement_id)",
@@ -335,31 +332,37 @@ pub async fn missing_sections(
         .collect())
 }
 
-/// The network's pooled γ for the forecast, in SQL so that no population is loaded: welds
-/// (latest measurement each) with results, and the slope through the origin of the forward
-/// max abs force on V·θ over all their (weld, speed) points — the estimator of
-/// `PooledGamma::all_points` (forward) of the statistics, kN per (m/s · mrad).
+/// The network's pooled γ for the forecast: welds (latest measurement each) with results, and
+/// the slope through the origin of the forward max abs force on V·θ over all their (weld,
+/// speed) points — the estimator of `PooledGamma::all_points` (forward) of the statistics,
+/// summed in the same order, kN per (m/s · mrad). Read from the compact form.
 pub async fn network_gamma(pool: &SqlitePool) -> Result<(usize, Option<f64>), StoreError> {
-    let mut qb = QueryBuilder::<Sqlite>::new("");
-    // Materialised so the NOT EXISTS runs once per measurement, not once per result row.
-    push_latest_cte(&mut qb, &PopulationFilter::default(), true);
-    qb.push(
-        "SELECT (SELECT COUNT(*) FROM latest l
-                 WHERE EXISTS (SELECT 1 FROM results r WHERE r.measurement_id = l.measurement_id)),
-                TOTAL(CASE WHEN r.direction = 'forward'
-                      THEN r.max_abs_force_kn * (r.speed_kmh / 3.6) * l.inc END),
-                TOTAL(CASE WHEN r.direction = 'forward'
-                      THEN (r.speed_kmh / 3.6) * l.inc * (r.speed_kmh / 3.6) * l.inc END)
-         FROM latest l CROSS JOIN results r ON r.measurement_id = l.measurement_id",
-    );
-    let row = qb.build().fetch_one(pool).await?;
-    let welds: i64 = row.try_get(0)?;
-    let sxy: f64 = row.try_get(1)?;
-    let sxx: f64 = row.try_get(2)?;
+    let pop = load_compact(pool, &PopulationFilter::default()).await?;
+    let input = &pop.input;
+    let inc = &input.inclinations_mrad;
+    let welds = (0..inc.len())
+        .filter(|&i| {
+            input.speeds.iter().any(|c| {
+                c.forward_kn.get(i).is_some_and(Option::is_some)
+                    || c.reverse_kn.get(i).is_some_and(Option::is_some)
+            })
+        })
+        .count();
+    let (mut sxy, mut sxx) = (0.0f64, 0.0f64);
+    for c in &input.speeds {
+        let v = crate::stats::kmh_to_mps(c.speed_kmh);
+        for (theta, force) in inc.iter().zip(&c.forward_kn) {
+            if let Some(f) = force.filter(|f| f.is_finite() && theta.is_finite()) {
+                let x = v * theta;
+                sxy += x * f;
+                sxx += x * x;
+            }
+        }
+    }
     let gamma = (sxx > 0.0)
         .then(|| sxy / sxx)
         .filter(|g| g.is_finite() && *g > 0.0);
-    Ok((usize::try_from(welds).unwrap_or(0), gamma))
+    Ok((welds, gamma))
 }
 
 /// Bytes per result in `measurement_forces.forces`: speed_kmh f64 LE, direction u8
@@ -631,7 +634,6 @@ mod raw {
     use super::{decode_into, filter_sql, PopulationFilter, Scanned, ScannedWeld, StoreError};
     use libsqlite3_sys as ffi;
     use sqlx::sqlite::LockedSqliteHandle;
-    use std::cmp::Ordering;
     use std::ffi::{c_int, CStr};
     use std::ptr::NonNull;
 
@@ -739,14 +741,6 @@ mod raw {
             // SAFETY: called after a SQLITE_ROW step.
             unsafe { ffi::sqlite3_column_double(self.stmt.as_ptr(), i) }
         }
-
-        /// Columns 0..4 (section, weld, measured_at, measurement_id) against `key`.
-        fn cmp_key(&self, key: &[Vec<u8>; 4]) -> Ordering {
-            (0..4)
-                .map(|k| self.bytes(k as c_int).cmp(key[k].as_slice()))
-                .find(|o| o.is_ne())
-                .unwrap_or(Ordering::Equal)
-        }
     }
 
     impl Drop for Stmt {
@@ -756,51 +750,41 @@ mod raw {
         }
     }
 
-    /// The latest measurement of the weld being scanned.
+    /// The latest measurement so far of the weld being scanned.
     #[derive(Default)]
     struct Current {
-        key: [Vec<u8>; 4],
+        section: Vec<u8>,
+        weld: Vec<u8>,
         rowid: i64,
         inc: f64,
         computed: bool,
+        has_forces: bool,
+        forces_start: usize,
     }
 
-    /// Attaches the forces of `cur` (advancing `b` past older rows) and records the weld;
-    /// false when `cur` is computed but has no compact form.
-    fn finish(
-        cur: &Current,
-        b: &mut Stmt,
-        b_row: &mut bool,
-        out: &mut Scanned,
-    ) -> Result<bool, StoreError> {
-        let start = out.forces.len();
-        let mut found = false;
-        while *b_row {
-            match b.cmp_key(&cur.key) {
-                Ordering::Less => *b_row = b.step()?,
-                Ordering::Equal => {
-                    decode_into(b.bytes(4), &mut out.forces)?;
-                    found = true;
-                    *b_row = b.step()?;
-                    break;
-                }
-                Ordering::Greater => break,
-            }
-        }
-        if cur.computed && !found {
-            return Ok(false);
+    /// Records the weld of `cur`; false when its latest measurement is computed but has no
+    /// compact form.
+    fn push(cur: &Current, out: &mut Scanned) -> bool {
+        if cur.computed && !cur.has_forces {
+            return false;
         }
         out.welds.push(ScannedWeld {
             rowid: cur.rowid,
             inc: cur.inc,
             pending: !cur.computed,
-            forces: start..out.forces.len(),
+            forces: cur.forces_start..out.forces.len(),
         });
-        Ok(true)
+        true
     }
 
     /// Scans the filtered population; `None` when a computed measurement has no compact form.
     /// The caller holds a read transaction on the locked connection.
+    ///
+    /// Both statements return rows in (section, weld, measured_at, measurement_id) order
+    /// (the index's and the primary key's: no sort), and the compact rows are a subsequence of
+    /// the measurements, so one cursor each suffices: a measurement has a compact form when it
+    /// is the next compact row. Any disagreement between the two (not expected) shows as a
+    /// computed measurement without one, hence the fallback, never a wrong answer.
     pub(super) fn scan(
         handle: &mut LockedSqliteHandle<'_>,
         f: &PopulationFilter,
@@ -811,45 +795,51 @@ mod raw {
         let mut a = Stmt::prepare(
             db,
             &format!(
-                "SELECT section_id, weld_id, measured_at, measurement_id, rowid, \
-                 max_abs_inclination_mrad, computed_at IS NOT NULL \
+                "SELECT section_id, weld_id, measurement_id, rowid, max_abs_inclination_mrad, \
+                 computed_at IS NOT NULL \
                  FROM measurements INDEXED BY measurements_latest{filter}{ORDER}"
             ),
             &binds,
         )?;
         let mut b = Stmt::prepare(
             db,
-            &format!(
-                "SELECT section_id, weld_id, measured_at, measurement_id, forces \
-                 FROM measurement_forces{filter}{ORDER}"
-            ),
+            &format!("SELECT measurement_id, forces FROM measurement_forces{filter}{ORDER}"),
             &binds,
         )?;
         let mut out = Scanned::default();
         let mut b_row = b.step()?;
         let mut cur: Option<Current> = None;
         while a.step()? {
-            let c = match cur.as_mut() {
-                // Same weld: this later measurement replaces the previous one.
-                Some(c) if a.bytes(0) == c.key[0] && a.bytes(1) == c.key[1] => c,
-                Some(c) => {
-                    if !finish(c, &mut b, &mut b_row, &mut out)? {
-                        return Ok(None);
-                    }
-                    c
+            let same_weld = cur
+                .as_ref()
+                .is_some_and(|c| a.bytes(0) == c.section && a.bytes(1) == c.weld);
+            if let (false, Some(c)) = (same_weld, &cur) {
+                if !push(c, &mut out) {
+                    return Ok(None);
                 }
-                None => cur.insert(Current::default()),
-            };
-            for (k, buf) in c.key.iter_mut().enumerate() {
-                buf.clear();
-                buf.extend_from_slice(a.bytes(k as c_int));
             }
-            c.rowid = a.int64(4);
-            c.inc = a.double(5);
-            c.computed = a.int64(6) != 0;
+            let c = cur.get_or_insert_with(Current::default);
+            if same_weld {
+                // A later measurement of the same weld replaces the previous one.
+                out.forces.truncate(c.forces_start);
+            } else {
+                c.section.clear();
+                c.section.extend_from_slice(a.bytes(0));
+                c.weld.clear();
+                c.weld.extend_from_slice(a.bytes(1));
+            }
+            c.forces_start = out.forces.len();
+            c.rowid = a.int64(3);
+            c.inc = a.double(4);
+            c.computed = a.int64(5) != 0;
+            c.has_forces = b_row && b.bytes(0) == a.bytes(2);
+            if c.has_forces {
+                decode_into(b.bytes(1), &mut out.forces)?;
+                b_row = b.step()?;
+            }
         }
         if let Some(c) = &cur {
-            if !finish(c, &mut b, &mut b_row, &mut out)? {
+            if !push(c, &mut out) {
                 return Ok(None);
             }
         }
