@@ -379,4 +379,27 @@ mod tests {
         let e = Profile::from_heights(50.0, vec![0.0; 200]).unwrap_err();
         assert!(e.reason.contains("mm long"), "{e}");
     }
+
+    #[test]
+    fn mutated_exports_never_panic() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        let base = csv(60, 5.0).into_bytes();
+        let alphabet = b"0123456789.,-+eE \t\r\nxzNaInf#";
+        for _ in 0..2000 {
+            let mut b = base.clone();
+            for _ in 0..rng.random_range(1..8) {
+                let i = rng.random_range(0..b.len());
+                match rng.random_range(0..3) {
+                    0 => b[i] = alphabet[rng.random_range(0..alphabet.len())],
+                    1 => {
+                        b.remove(i);
+                    }
+                    _ => b.insert(i, rng.random()),
+                }
+            }
+            let text = String::from_utf8_lossy(&b);
+            let _ = parse_profile_text(&text);
+        }
+    }
 }
