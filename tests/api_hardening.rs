@@ -7,41 +7,20 @@ mod common;
 
 use axum::body::Body;
 use axum::http::{HeaderValue, Request};
-use axum::Router;
-use common::{json_batch, Spec};
+use common::{json_batch, Resp};
 use http_body_util::BodyExt;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde_json::{json, Value};
 use std::time::{Duration, Instant};
-use tempfile::TempDir;
 use tower::ServiceExt;
-use weldforce::api::{self, AppState};
+use weldforce::api;
 use weldforce::store::tokens::Scope;
 
 /// Most measurements per batch in these tests (small, so "over the maximum" is cheap).
 const MAX_BATCH: usize = 5;
 /// Body limit in these tests (small, so 413 is cheap).
 const BODY_LIMIT: usize = 256 * 1024;
-
-struct Resp {
-    status: u16,
-    content_type: Option<String>,
-    retry_after: Option<String>,
-    body: Vec<u8>,
-}
-
-impl Resp {
-    fn json(&self) -> Value {
-        serde_json::from_slice(&self.body).unwrap_or(Value::Null)
-    }
-    fn text(&self) -> String {
-        String::from_utf8_lossy(&self.body)
-            .chars()
-            .take(600)
-            .collect()
-    }
-}
 
 /// Who sends a request.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,44 +32,32 @@ enum Who {
     Revoked,
 }
 
+/// The shared harness plus a revoked admin token.
 struct App {
-    _dir: TempDir,
-    state: AppState,
-    app: Router,
-    spec: Spec,
-    admin: String,
-    ingest: String,
-    read: String,
+    base: common::App,
     revoked: String,
+}
+
+impl std::ops::Deref for App {
+    type Target = common::App;
+    fn deref(&self) -> &common::App {
+        &self.base
+    }
 }
 
 impl App {
     async fn new() -> App {
-        let dir = tempfile::tempdir().unwrap();
-        let state = api::test_state_with(&dir.path().join("h.db"), |c| {
+        let base = common::App::with(|c| {
             c.max_batch_measurements = MAX_BATCH;
             c.body_limit_bytes = BODY_LIMIT;
         })
-        .await
-        .unwrap();
-        let admin = api::create_token(&state, Scope::Admin).await.unwrap();
-        let ingest = api::create_token(&state, Scope::Ingest).await.unwrap();
-        let read = api::create_token(&state, Scope::Read).await.unwrap();
-        let revoked = api::create_token(&state, Scope::Admin).await.unwrap();
+        .await;
+        let revoked = api::create_token(&base.state, Scope::Admin).await.unwrap();
         let id = revoked.split('_').nth(1).unwrap().to_string();
-        assert!(weldforce::store::tokens::revoke(&state.db, &id)
+        assert!(weldforce::store::tokens::revoke(&base.state.db, &id)
             .await
             .unwrap());
-        App {
-            app: api::router(state.clone()),
-            _dir: dir,
-            state,
-            spec: Spec::load(),
-            admin,
-            ingest,
-            read,
-            revoked,
-        }
+        App { base, revoked }
     }
 
     fn token(&self, who: Who) -> Option<&str> {
@@ -112,46 +79,9 @@ impl App {
         body: Vec<u8>,
         extra: &[(&str, HeaderValue)],
     ) -> Resp {
-        let mut b = Request::builder().method(method).uri(path);
-        if let Some(t) = self.token(who) {
-            b = b.header("authorization", format!("Bearer {t}"));
-        }
-        if let Some(ct) = content_type {
-            b = b.header("content-type", ct);
-        }
-        for (k, v) in extra {
-            b = b.header(*k, v.clone());
-        }
-        let resp = self
-            .app
-            .clone()
-            .oneshot(b.body(Body::from(body)).unwrap())
+        self.base
+            .send(method, path, self.token(who), content_type, body, extra)
             .await
-            .unwrap();
-        let status = resp.status().as_u16();
-        let content_type = resp
-            .headers()
-            .get("content-type")
-            .and_then(|v| v.to_str().ok())
-            .map(str::to_string);
-        let retry_after = resp
-            .headers()
-            .get("retry-after")
-            .and_then(|v| v.to_str().ok())
-            .map(str::to_string);
-        let body = resp
-            .into_body()
-            .collect()
-            .await
-            .unwrap()
-            .to_bytes()
-            .to_vec();
-        Resp {
-            status,
-            content_type,
-            retry_after,
-            body,
-        }
     }
 
     /// Row counts of every table and the stored sections, to prove nothing changed.
@@ -220,7 +150,7 @@ impl App {
 /// Checks that an answer is a documented problem document of `status`.
 fn assert_problem(app: &App, method: &str, path: &str, r: &Resp, what: &str) {
     assert_eq!(
-        r.content_type.as_deref(),
+        r.header("content-type"),
         Some("application/problem+json"),
         "{what}: content type of {} {}",
         r.status,
@@ -238,7 +168,7 @@ fn assert_problem(app: &App, method: &str, path: &str, r: &Resp, what: &str) {
     let routed = !(what == "unknown route" || what == "wrong method");
     let documented =
         app.spec
-            .check_response(method, path, r.status, r.content_type.as_deref(), &r.body);
+            .check_response(method, path, r.status, r.header("content-type"), &r.body);
     if let (true, Err(e)) = (routed, documented) {
         panic!("{what}: {e}");
     }
@@ -1123,7 +1053,7 @@ async fn a_locked_database_is_503_with_retry_after_and_stores_nothing() {
     let app = App::new().await;
     app.section("S1", 100.0).await;
     let before = app.snapshot().await;
-    let path = app._dir.path().join("h.db");
+    let path = app.db_path();
     let mut other =
         sqlx::SqliteConnection::connect_with(&SqliteConnectOptions::new().filename(&path))
             .await
@@ -1133,7 +1063,7 @@ async fn a_locked_database_is_503_with_retry_after_and_stores_nothing() {
     let r = app.upload_json("S1", &json_batch("busy", 1, 3)).await;
     assert_eq!(r.status, 503, "{}", r.text());
     assert_problem(&app, "POST", UP, &r, "locked database");
-    assert_eq!(r.retry_after.as_deref(), Some("1"));
+    assert_eq!(r.header("retry-after"), Some("1"));
     assert!(start.elapsed() < Duration::from_secs(30));
     other.execute("ROLLBACK").await.unwrap();
     assert_eq!(app.snapshot().await, before);

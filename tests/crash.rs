@@ -92,6 +92,71 @@ async fn jobs_done(addr: SocketAddr, auth: &str, jobs: &[String]) -> (i64, i64, 
     (done, total, all)
 }
 
+/// Creates an admin token in a new database, starts `weldforce serve` on it with one compute
+/// thread on a free port, and creates section `id` (line speed 100 km/h).
+/// Returns the `Bearer` header value, the port and the server.
+async fn start_with_section(
+    db_path: &Path,
+    log: &Path,
+    id: &str,
+    name: &str,
+) -> (String, u16, Server) {
+    let auth = format!("Bearer {}", common::cli_token(db_path, "admin"));
+    let json_h = [
+        ("authorization", auth.as_str()),
+        ("content-type", "application/json"),
+    ];
+    let port = free_port();
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let child = serve(db_path, port, log, 1);
+    wait_ready(addr).await;
+    let body = format!(r#"{{"section_id": "{id}", "name": "{name}", "line_speed_kmh": 100}}"#);
+    let r = http(addr, "POST", "/api/v1/sections", &json_h, body.as_bytes())
+        .await
+        .unwrap();
+    assert_eq!(r.status, 201);
+    (auth, port, child)
+}
+
+/// Uploads a JSON batch to `section`; it must be accepted (202). Returns the answer.
+async fn upload(addr: SocketAddr, json_h: &[(&str, &str)], section: &str, batch: &Value) -> Value {
+    let batch = serde_json::to_vec(batch).unwrap();
+    let r = http(
+        addr,
+        "POST",
+        &format!("/api/v1/sections/{section}/measurements"),
+        json_h,
+        &batch,
+    )
+    .await
+    .unwrap();
+    assert_eq!(r.status, 202, "{}", String::from_utf8_lossy(&r.body));
+    r.json()
+}
+
+/// Sends SIGTERM and waits (polling every `poll`, at most 40 s) for exit status 0.
+/// Returns when the signal was sent.
+async fn sigterm_and_wait_exit(child: &mut Server, poll: Duration) -> Instant {
+    let status = Command::new("kill")
+        .args(["-TERM", &child.0.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let start = Instant::now();
+    loop {
+        if let Some(s) = child.0.try_wait().unwrap() {
+            assert!(s.success(), "exit status {s:?}");
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(40),
+            "no graceful exit"
+        );
+        tokio::time::sleep(poll).await;
+    }
+    start
+}
+
 async fn db(path: &Path) -> sqlx::SqlitePool {
     sqlx::sqlite::SqlitePoolOptions::new()
         .max_connections(1)
@@ -139,48 +204,21 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
     let dir = tempfile::tempdir().unwrap();
     let db_path = dir.path().join("crash.db");
     let log = dir.path().join("serve.log");
-    let out = Command::new(BIN)
-        .args(["token", "create", "--scope", "admin", "--database"])
-        .arg(&db_path)
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let token = String::from_utf8(out.stdout).unwrap().trim().to_string();
-    let auth = format!("Bearer {token}");
+    // One compute thread before the kill, so that the kill surely lands mid-computation.
+    let (auth, port, mut child) = start_with_section(&db_path, &log, "K", "crash").await;
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
     let json_h = [
         ("authorization", auth.as_str()),
         ("content-type", "application/json"),
     ];
-
-    let port = free_port();
-    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
-    // One compute thread before the kill, so that the kill surely lands mid-computation.
-    let mut child = serve(&db_path, port, &log, 1);
-    wait_ready(addr).await;
-    let body = br#"{"section_id": "K", "name": "crash", "line_speed_kmh": 100}"#;
-    let r = http(addr, "POST", "/api/v1/sections", &json_h, body)
-        .await
-        .unwrap();
-    assert_eq!(r.status, 201);
 
     // Upload 12 batches of 1000; every accepted id must end with complete results.
     let (batches, per_batch) = (12, 1000);
     let mut accepted: Vec<String> = Vec::new();
     let mut jobs: Vec<String> = Vec::new();
     for b in 0..batches {
-        let batch =
-            serde_json::to_vec(&json_batch(&format!("k{b}"), per_batch, 100 + b as u64)).unwrap();
-        let r = http(
-            addr,
-            "POST",
-            "/api/v1/sections/K/measurements",
-            &json_h,
-            &batch,
-        )
-        .await
-        .unwrap();
-        assert_eq!(r.status, 202, "{}", String::from_utf8_lossy(&r.body));
-        let v = r.json();
+        let batch = json_batch(&format!("k{b}"), per_batch, 100 + b as u64);
+        let v = upload(addr, &json_h, "K", &batch).await;
         jobs.push(v["job_id"].as_str().unwrap().to_string());
         accepted.extend(
             v["accepted_ids"]
@@ -322,23 +360,7 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
     assert_eq!((r.status, r.json()["created"].as_i64()), (202, Some(0)));
 
     // SIGTERM: graceful shutdown, exit code 0.
-    let status = Command::new("kill")
-        .args(["-TERM", &child.0.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let start = Instant::now();
-    loop {
-        if let Some(s) = child.0.try_wait().unwrap() {
-            assert!(s.success(), "exit status {s:?}");
-            break;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(40),
-            "no graceful exit"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    sigterm_and_wait_exit(&mut child, Duration::from_millis(50)).await;
 }
 
 /// SIGTERM while computing: the process stops claiming at once, finishes (or releases) the
@@ -349,41 +371,17 @@ async fn sigterm_mid_batch_stops_claiming_and_leaves_no_task_running() {
     let dir = tempfile::tempdir().unwrap();
     let db_path = dir.path().join("term.db");
     let log = dir.path().join("serve.log");
-    let out = Command::new(BIN)
-        .args(["token", "create", "--scope", "admin", "--database"])
-        .arg(&db_path)
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let token = String::from_utf8(out.stdout).unwrap().trim().to_string();
-    let auth = format!("Bearer {token}");
+    let (auth, port, mut child) = start_with_section(&db_path, &log, "T", "term").await;
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
     let json_h = [
         ("authorization", auth.as_str()),
         ("content-type", "application/json"),
     ];
-    let port = free_port();
-    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
-    let mut child = serve(&db_path, port, &log, 1);
-    wait_ready(addr).await;
-    let body = br#"{"section_id": "T", "name": "term", "line_speed_kmh": 100}"#;
-    let r = http(addr, "POST", "/api/v1/sections", &json_h, body)
-        .await
-        .unwrap();
-    assert_eq!(r.status, 201);
     let mut jobs = Vec::new();
     for b in 0..8 {
-        let batch = serde_json::to_vec(&json_batch(&format!("t{b}"), 1000, 300 + b)).unwrap();
-        let r = http(
-            addr,
-            "POST",
-            "/api/v1/sections/T/measurements",
-            &json_h,
-            &batch,
-        )
-        .await
-        .unwrap();
-        assert_eq!(r.status, 202, "{}", String::from_utf8_lossy(&r.body));
-        jobs.push(r.json()["job_id"].as_str().unwrap().to_string());
+        let batch = json_batch(&format!("t{b}"), 1000, 300 + b);
+        let v = upload(addr, &json_h, "T", &batch).await;
+        jobs.push(v["job_id"].as_str().unwrap().to_string());
     }
     let start = Instant::now();
     let done_at_signal = loop {
@@ -394,23 +392,7 @@ async fn sigterm_mid_batch_stops_claiming_and_leaves_no_task_running() {
         assert!(start.elapsed() < Duration::from_secs(120), "no progress");
         tokio::time::sleep(Duration::from_millis(10)).await;
     };
-    let status = Command::new("kill")
-        .args(["-TERM", &child.0.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let start = Instant::now();
-    loop {
-        if let Some(s) = child.0.try_wait().unwrap() {
-            assert!(s.success(), "exit status {s:?}");
-            break;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(40),
-            "no graceful exit"
-        );
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    let start = sigterm_and_wait_exit(&mut child, Duration::from_millis(20)).await;
     let pool = db(&db_path).await;
     let (running, done, total, queued_with_attempts): (i64, i64, i64, i64) = sqlx::query_as(
         "SELECT COALESCE(SUM(status = 'running'), 0), COALESCE(SUM(status = 'done'), 0), COUNT(*), \

@@ -121,25 +121,7 @@ impl Demo {
 impl Drop for Demo {
     fn drop(&mut self) {
         // Graceful stop first (SIGTERM), then the hard way.
-        let graceful = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status()
-            .map(|s| s.success())
-            .unwrap_or(false);
-        let deadline = Instant::now()
-            + if graceful {
-                Duration::from_secs(15)
-            } else {
-                Duration::ZERO
-            };
-        while Instant::now() < deadline {
-            if let Ok(Some(_)) = self.child.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(100));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        common::stop_child(&mut self.child, Duration::from_secs(15));
     }
 }
 
@@ -281,21 +263,6 @@ fn charts(html: &str) -> Vec<(String, bool)> {
     out
 }
 
-fn create_token(db: &Path, scope: &str) -> String {
-    let out = Command::new(BIN)
-        .args(["token", "create", "--scope", scope, "--database"])
-        .arg(db)
-        .env_remove("WELDFORCE_DATABASE")
-        .output()
-        .expect("run token create");
-    assert!(
-        out.status.success(),
-        "token create: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).trim().to_string()
-}
-
 // ---------------------------------------------------------------------------------------------
 // Over HTTP: sign-in, all pages and links, exports
 
@@ -345,7 +312,7 @@ fn sign_in_pages_links_and_exports_over_http() {
         )
     };
     assert_eq!(post("wf_0000_1111", None).status, 401);
-    let ingest = create_token(&demo.db, "ingest");
+    let ingest = common::cli_token(&demo.db, "ingest");
     let r = post(&ingest, None);
     assert_eq!(r.status, 403);
     assert!(r.text().contains("scope ingest"));

@@ -9,6 +9,8 @@
 //!
 //! `cargo test --release --test load -- --ignored --nocapture`
 
+mod common;
+
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -32,41 +34,9 @@ struct Server {
 
 impl Drop for Server {
     fn drop(&mut self) {
-        let graceful = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status()
-            .map(|s| s.success())
-            .unwrap_or(false);
-        let deadline = Instant::now()
-            + if graceful {
-                Duration::from_secs(20)
-            } else {
-                Duration::ZERO
-            };
-        while Instant::now() < deadline {
-            if let Ok(Some(_)) = self.child.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(100));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        // Graceful stop first (SIGTERM), then the hard way.
+        common::stop_child(&mut self.child, Duration::from_secs(20));
     }
-}
-
-fn token(db: &std::path::Path, scope: &str) -> String {
-    let out = Command::new(BIN)
-        .args(["token", "create", "--scope", scope, "--database"])
-        .arg(db)
-        .env_remove("WELDFORCE_DATABASE")
-        .output()
-        .expect("token create");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).trim().to_string()
 }
 
 fn start_server(db: &std::path::Path) -> Server {
@@ -317,9 +287,9 @@ fn fifty_clients_upload_and_query_for_thirty_seconds() {
         .clamp(5, 120);
     let dir = tempfile::tempdir().expect("tmp");
     let db = dir.path().join("load.db");
-    let admin = token(&db, "admin");
-    let ingest = token(&db, "ingest");
-    let read = token(&db, "read");
+    let admin = common::cli_token(&db, "admin");
+    let ingest = common::cli_token(&db, "ingest");
+    let read = common::cli_token(&db, "read");
     let server = start_server(&db);
     let addr = server.addr.clone();
     assert!(addr.starts_with("127.0.0.1:"), "loopback only: {addr}");

@@ -4,116 +4,35 @@
 
 mod common;
 
-use axum::body::Body;
-use axum::http::{HeaderMap, Request};
-use axum::Router;
-use common::Spec;
-use http_body_util::BodyExt;
+use common::{App, Resp};
 use serde_json::{json, Value};
 use std::time::{Duration, Instant};
-use tempfile::TempDir;
-use tower::ServiceExt;
-use weldforce::api::{self, AppState};
+use weldforce::api::AppState;
 use weldforce::store::population::{self, PopulationFilter};
-use weldforce::store::tokens::Scope;
-
-struct Resp {
-    status: u16,
-    headers: HeaderMap,
-    body: Vec<u8>,
-}
-
-impl Resp {
-    fn json(&self) -> Value {
-        serde_json::from_slice(&self.body).unwrap_or(Value::Null)
-    }
-    fn header(&self, name: &str) -> Option<&str> {
-        self.headers.get(name).and_then(|v| v.to_str().ok())
-    }
-}
-
-struct App {
-    _dir: TempDir,
-    state: AppState,
-    app: Router,
-    spec: Spec,
-    admin: String,
-    ingest: String,
-    read: String,
-}
 
 impl App {
-    async fn new() -> App {
-        let dir = tempfile::tempdir().unwrap();
-        let state = api::test_state(&dir.path().join("t.db")).await.unwrap();
-        App {
-            admin: api::create_token(&state, Scope::Admin).await.unwrap(),
-            ingest: api::create_token(&state, Scope::Ingest).await.unwrap(),
-            read: api::create_token(&state, Scope::Read).await.unwrap(),
-            app: api::router(state.clone()),
-            _dir: dir,
-            state,
-            spec: Spec::load(),
-        }
-    }
-
-    /// Sends a request; the answer must match openapi.yaml and never be a 500.
-    async fn req(
+    /// A checked request with an optional JSON body.
+    async fn req_value(
         &self,
         method: &str,
         path: &str,
         token: Option<&str>,
         body: Option<&Value>,
     ) -> Resp {
-        let mut b = Request::builder().method(method).uri(path);
-        if let Some(t) = token {
-            b = b.header("authorization", format!("Bearer {t}"));
+        match body {
+            Some(v) => self.json(method, path, token, v).await,
+            None => self.req(method, path, token, None, vec![]).await,
         }
-        let body = match body {
-            Some(v) => {
-                b = b.header("content-type", "application/json");
-                Body::from(serde_json::to_vec(v).unwrap())
-            }
-            None => Body::empty(),
-        };
-        let resp = self
-            .app
-            .clone()
-            .oneshot(b.body(body).unwrap())
-            .await
-            .unwrap();
-        let r = Resp {
-            status: resp.status().as_u16(),
-            headers: resp.headers().clone(),
-            body: resp
-                .into_body()
-                .collect()
-                .await
-                .unwrap()
-                .to_bytes()
-                .to_vec(),
-        };
-        if let Err(e) =
-            self.spec
-                .check_response(method, path, r.status, r.header("content-type"), &r.body)
-        {
-            panic!(
-                "{method} {path} -> {}: {e}\n{}",
-                r.status,
-                String::from_utf8_lossy(&r.body)
-            );
-        }
-        assert_ne!(r.status, 500, "{method} {path} gave 500");
-        r
     }
 
-    async fn get(&self, path: &str) -> Resp {
-        self.req("GET", path, Some(&self.read), None).await
+    /// A checked GET with the read token.
+    async fn get_read(&self, path: &str) -> Resp {
+        self.get(path, Some(&self.read)).await
     }
 
     async fn section(&self, id: &str, line_speed_kmh: f64) {
         let r = self
-            .req(
+            .req_value(
                 "POST",
                 "/api/v1/sections",
                 Some(&self.admin),
@@ -126,7 +45,7 @@ impl App {
     /// Uploads a batch and waits until its job has finished.
     async fn upload_and_wait(&self, section: &str, batch: &Value) {
         let r = self
-            .req(
+            .req_value(
                 "POST",
                 &format!("/api/v1/sections/{section}/measurements"),
                 Some(&self.ingest),
@@ -137,7 +56,7 @@ impl App {
         let job = r.json()["job_id"].as_str().unwrap().to_string();
         let start = Instant::now();
         loop {
-            let j = self.get(&format!("/api/v1/jobs/{job}")).await.json();
+            let j = self.get_read(&format!("/api/v1/jobs/{job}")).await.json();
             if j["status"] == "succeeded" {
                 return;
             }
@@ -215,7 +134,7 @@ async fn synthetic_population_gives_the_papers_gamma_and_linear_means() {
         )
         .await;
     }
-    let r = app.get("/api/v1/sections/T2/statistics").await;
+    let r = app.get_read("/api/v1/sections/T2/statistics").await;
     assert_eq!(r.status, 200);
     assert_eq!(r.header("x-statistics-cache"), Some("miss"));
     let s = r.json();
@@ -299,19 +218,22 @@ async fn synthetic_population_gives_the_papers_gamma_and_linear_means() {
     loaders_agree(&app.state, &PopulationFilter::default()).await;
 
     // Cached until something changes; the network answer equals the one-section answer.
-    let again = app.get("/api/v1/sections/T2/statistics").await;
+    let again = app.get_read("/api/v1/sections/T2/statistics").await;
     assert_eq!(again.header("x-statistics-cache"), Some("hit"));
     assert_eq!(again.body, r.body);
-    let net = app.get("/api/v1/statistics").await.json();
+    let net = app.get_read("/api/v1/statistics").await.json();
     assert_eq!(net["scope"]["section_ids"], Value::Null);
     assert_eq!(net["pooled_gamma"], s["pooled_gamma"]);
-    let listed = app.get("/api/v1/statistics?section_id=T2").await.json();
+    let listed = app
+        .get_read("/api/v1/statistics?section_id=T2")
+        .await
+        .json();
     assert_eq!(listed["speeds"], s["speeds"]);
 
     // Forecast with the network's own γ (300 welds ≥ 30), from the population's own moments.
     let sd = f(&inc["summary"]["sd_mrad"]);
     let fc = app
-        .get(&format!("/api/v1/forecast?mean_inclination_mrad={mean}&sd_inclination_mrad={sd}&speeds_kmh=140&welds=1000"))
+        .get_read(&format!("/api/v1/forecast?mean_inclination_mrad={mean}&sd_inclination_mrad={sd}&speeds_kmh=140&welds=1000"))
         .await;
     assert_eq!(fc.status, 200);
     let fc = fc.json();
@@ -334,7 +256,7 @@ async fn synthetic_population_gives_the_papers_gamma_and_linear_means() {
     // A new upload changes the answer (the cache is not served stale).
     app.upload_and_wait("T2", &batch("t2", 300, 5, 99, "2026-03-02T10:00:00Z"))
         .await;
-    let after = app.get("/api/v1/sections/T2/statistics").await;
+    let after = app.get_read("/api/v1/sections/T2/statistics").await;
     assert_eq!(after.header("x-statistics-cache"), Some("miss"));
     assert_eq!(after.json()["welds"], n + 5);
     workers.shutdown(Duration::from_secs(10)).await;
@@ -355,14 +277,14 @@ async fn latest_measurement_per_weld_and_date_ranges() {
         .await;
     let incl = |s: &Value| f(&s["inclination"]["summary"]["mean_mrad"]);
     let march_a = app
-        .get("/api/v1/sections/A/statistics?measured_to=2026-03-31")
+        .get_read("/api/v1/sections/A/statistics?measured_to=2026-03-31")
         .await
         .json();
     let june_a = app
-        .get("/api/v1/sections/A/statistics?measured_from=2026-05-01T00:00:00Z")
+        .get_read("/api/v1/sections/A/statistics?measured_from=2026-05-01T00:00:00Z")
         .await
         .json();
-    let latest_a = app.get("/api/v1/sections/A/statistics").await.json();
+    let latest_a = app.get_read("/api/v1/sections/A/statistics").await.json();
     for s in [&march_a, &june_a, &latest_a] {
         assert_eq!(s["welds"], 6);
     }
@@ -380,7 +302,7 @@ async fn latest_measurement_per_weld_and_date_ranges() {
     assert!((incl(&march_a) - m).abs() < 1e-9);
     // Two sections: A's line speed 100 and B's 160 each add a speed of their own.
     let both = app
-        .get("/api/v1/statistics?section_id=A&section_id=B")
+        .get_read("/api/v1/statistics?section_id=A&section_id=B")
         .await
         .json();
     assert_eq!(both["welds"], 10);
@@ -393,7 +315,10 @@ async fn latest_measurement_per_weld_and_date_ranges() {
     assert_eq!(v, vec![40.0, 80.0, 100.0, 140.0, 160.0, 200.0, 300.0]);
     let at100 = &both["speeds"][2];
     assert_eq!(at100["forward"]["n"], 6);
-    let comma = app.get("/api/v1/statistics?section_id=A,B").await.json();
+    let comma = app
+        .get_read("/api/v1/statistics?section_id=A,B")
+        .await
+        .json();
     assert_eq!(comma["welds"], 10);
     for filter in [
         PopulationFilter::default(),
@@ -406,7 +331,9 @@ async fn latest_measurement_per_weld_and_date_ranges() {
         loaders_agree(&app.state, &filter).await;
     }
     // A range with nothing in it is an answer, not an error.
-    let none = app.get("/api/v1/statistics?measured_from=2030-01-01").await;
+    let none = app
+        .get_read("/api/v1/statistics?measured_from=2030-01-01")
+        .await;
     assert_eq!(none.status, 200);
     let none = none.json();
     assert_eq!(none["welds"], 0);
@@ -420,7 +347,7 @@ async fn small_populations_and_bad_requests() {
     let app = App::new().await;
     app.section("S", 140.0).await;
     // An empty section: typed "not available" answers, no NaN, no 500.
-    let r = app.get("/api/v1/sections/S/statistics").await;
+    let r = app.get_read("/api/v1/sections/S/statistics").await;
     assert_eq!(r.status, 200);
     let text = String::from_utf8_lossy(&r.body).to_string();
     assert!(!text.contains("NaN") && !text.contains("Infinity"));
@@ -434,7 +361,7 @@ async fn small_populations_and_bad_requests() {
 
     // One weld, uploaded but not yet computed (no workers): inclination only, pending 1.
     let r = app
-        .req(
+        .req_value(
             "POST",
             "/api/v1/sections/S/measurements",
             Some(&app.ingest),
@@ -442,7 +369,7 @@ async fn small_populations_and_bad_requests() {
         )
         .await;
     assert_eq!(r.status, 202);
-    let s = app.get("/api/v1/sections/S/statistics").await.json();
+    let s = app.get_read("/api/v1/sections/S/statistics").await.json();
     assert_eq!(
         (
             s["welds"].as_i64(),
@@ -460,7 +387,7 @@ async fn small_populations_and_bad_requests() {
     let workers = weldforce::jobs::start_workers(&app.state);
     let start = Instant::now();
     loop {
-        let s = app.get("/api/v1/sections/S/statistics").await.json();
+        let s = app.get_read("/api/v1/sections/S/statistics").await.json();
         if s["welds_with_results"] == 1 {
             let fw = &s["speeds"][0]["forward"];
             assert_eq!(fw["n"], 1);
@@ -482,32 +409,32 @@ async fn small_populations_and_bad_requests() {
         assert_eq!(r.header("content-type"), Some("application/problem+json"));
         r.json()
     };
-    let r = app.get("/api/v1/sections/nope/statistics").await;
+    let r = app.get_read("/api/v1/sections/nope/statistics").await;
     assert_eq!(r.status, 404);
     problem(&r);
     let r = app
-        .get("/api/v1/statistics?section_id=S&section_id=nope")
+        .get_read("/api/v1/statistics?section_id=S&section_id=nope")
         .await;
     assert_eq!(r.status, 404);
     assert!(problem(&r)["detail"].as_str().unwrap().contains("nope"));
-    let r = app.get("/api/v1/statistics?section_id=bad%20id").await;
+    let r = app.get_read("/api/v1/statistics?section_id=bad%20id").await;
     assert_eq!(r.status, 422);
     let r = app
-        .get("/api/v1/sections/S/statistics?measured_from=yesterday")
+        .get_read("/api/v1/sections/S/statistics?measured_from=yesterday")
         .await;
     assert_eq!(r.status, 422);
     assert_eq!(problem(&r)["errors"][0]["field"], "measured_from");
     let r = app
-        .get("/api/v1/sections/S/statistics?measured_from=2026-05-01&measured_to=2026-04-01")
+        .get_read("/api/v1/sections/S/statistics?measured_from=2026-05-01&measured_to=2026-04-01")
         .await;
     assert_eq!(r.status, 422);
-    let r = app.get("/api/v1/statistics?speed=3").await;
+    let r = app.get_read("/api/v1/statistics?speed=3").await;
     assert_eq!(r.status, 400);
     assert_eq!(problem(&r)["errors"][0]["field"], "speed");
-    let r = app.req("GET", "/api/v1/statistics", None, None).await;
+    let r = app.req_value("GET", "/api/v1/statistics", None, None).await;
     assert_eq!(r.status, 401);
     let r = app
-        .req(
+        .req_value(
             "GET",
             "/api/v1/forecast?mean_inclination_mrad=3",
             Some(&app.ingest),
@@ -518,7 +445,7 @@ async fn small_populations_and_bad_requests() {
 
     // Forecast: paper γ when the network is too small, the request's when given.
     let fc = app
-        .get("/api/v1/forecast?mean_inclination_mrad=3.75&cov_inclination=0.72")
+        .get_read("/api/v1/forecast?mean_inclination_mrad=3.75&cov_inclination=0.72")
         .await;
     assert_eq!(fc.status, 200);
     let fc = fc.json();
@@ -527,12 +454,12 @@ async fn small_populations_and_bad_requests() {
     assert_eq!(fc["threshold_kn"], 112.5);
     assert_eq!(fc["speeds"].as_array().unwrap().len(), 5);
     assert_eq!(fc["dispersion_source"], "cov");
-    let fc = app.get("/api/v1/forecast?mean_inclination_mrad=3.75&gamma=0.22&speeds_kmh=80,140&speeds_kmh=300&threshold_kn=50").await.json();
+    let fc = app.get_read("/api/v1/forecast?mean_inclination_mrad=3.75&gamma=0.22&speeds_kmh=80,140&speeds_kmh=300&threshold_kn=50").await.json();
     assert_eq!(fc["gamma_source"], "request");
     assert_eq!(fc["dispersion_source"], "table2_cov");
     assert_eq!(fc["speeds"].as_array().unwrap().len(), 3);
     assert_eq!(fc["welds"], Value::Null);
-    let r = app.get("/api/v1/forecast?mean_inclination_mrad=-1&sd_inclination_mrad=0&speeds_kmh=900&gamma=0").await;
+    let r = app.get_read("/api/v1/forecast?mean_inclination_mrad=-1&sd_inclination_mrad=0&speeds_kmh=900&gamma=0").await;
     assert_eq!(r.status, 422);
     let fields: Vec<String> = problem(&r)["errors"]
         .as_array()
@@ -555,7 +482,7 @@ async fn small_populations_and_bad_requests() {
         "?mean_inclination_mrad=3&sd_inclination_mrad=1&cov_inclination=0.5",
         "?mean_inclination_mrad=3&mean_inclination_mrad=4",
     ] {
-        let r = app.get(&format!("/api/v1/forecast{q}")).await;
+        let r = app.get_read(&format!("/api/v1/forecast{q}")).await;
         assert!(r.status == 400 || r.status == 422, "{q}: {}", r.status);
         problem(&r);
     }
@@ -586,7 +513,7 @@ async fn compact_forces_follow_recomputation_and_backfill() {
 
     // A new line speed and vehicle: every weld recomputed, the old line speed's results gone.
     let r = app
-        .req(
+        .req_value(
             "PATCH",
             "/api/v1/sections/P",
             Some(&app.admin),
@@ -596,7 +523,7 @@ async fn compact_forces_follow_recomputation_and_backfill() {
     assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
     let job = r.json()["recompute_job_id"].as_str().unwrap().to_string();
     let start = Instant::now();
-    while app.get(&format!("/api/v1/jobs/{job}")).await.json()["status"] != "succeeded" {
+    while app.get_read(&format!("/api/v1/jobs/{job}")).await.json()["status"] != "succeeded" {
         assert!(
             start.elapsed() < Duration::from_secs(300),
             "recompute did not finish"

@@ -4,9 +4,11 @@
 //! A weld's excitation z(t) is piecewise linear with kinks at the sample instants t_k = kτ,
 //! τ = Δx/V (Eqs. 30–32), so F(t) = Σ_k c_k g(t − t_k) with c_k the change of slope rate
 //! (m/s) and g the unit-ramp response. F is smooth between kinks and has slope jumps
-//! c_k·k_H at them. We evaluate F and its one-sided derivative at q sub-steps per interval
-//! (a discrete convolution with cached kernels), locate extrema on cubic Hermite pieces,
-//! and re-evaluate the extreme candidates exactly.
+//! c_k·k_H at them. We evaluate F and its one-sided derivative at the sample instants and
+//! q sub-steps per interval — a discrete convolution, done as one FFT of the weld's slope
+//! changes (both directions packed) times cached kernel spectra per speed — locate extrema
+//! on cubic Hermite pieces between grid points, and re-evaluate the interior candidates
+//! exactly by direct superposition.
 
 use super::params::{ModelParams, ParamError};
 use super::response::RampResponse;
@@ -20,7 +22,8 @@ use std::str::FromStr;
 use std::sync::{Arc, Mutex, RwLock};
 
 /// Longest sub-step of the evaluation grid (s). The P1 peak lasts 0.2–0.3 ms; cubic pieces
-/// of this length locate it to well under 0.1 % (measured against the slow reference).
+/// of this length, with exact re-evaluation, give max |F| within 0.01 % of the slow
+/// reference (tests/engine_reference.rs); 500 µs gave 0.4 %.
 pub const MAX_SUBSTEP_S: f64 = 250e-6;
 /// Table duration built up front (s): a 1.2 m profile at 20 km/h.
 const DEFAULT_DURATION_S: f64 = 0.25;

@@ -1,10 +1,19 @@
 //! Shared by the service tests: the OpenAPI document with a small JSON Schema validator
-//! (the subset openapi.yaml uses), and a minimal HTTP/1.1 client for real sockets.
+//! (the subset openapi.yaml uses), a minimal HTTP/1.1 client for real sockets, and the
+//! in-process harness (`App`, `Resp`) the API tests drive the router with.
 #![allow(dead_code)]
 
+use axum::body::Body;
+use axum::http::{HeaderMap, HeaderValue, Request};
+use axum::Router;
+use http_body_util::BodyExt;
 use serde_json::Value;
 use std::net::SocketAddr;
+use tempfile::TempDir;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tower::ServiceExt;
+use weldforce::api::{self, AppState, ServiceConfig};
+use weldforce::store::tokens::Scope;
 
 /// The parsed openapi.yaml.
 pub struct Spec {
@@ -375,4 +384,223 @@ pub fn json_batch(prefix: &str, n: usize, seed: u64) -> Value {
         })
         .collect();
     serde_json::json!({ "measurements": items })
+}
+
+/// An answer from the in-process router.
+pub struct Resp {
+    /// Status code.
+    pub status: u16,
+    /// Response headers.
+    pub headers: HeaderMap,
+    /// Collected body.
+    pub body: Vec<u8>,
+}
+
+impl Resp {
+    /// The body as JSON (`Null` if it is not JSON).
+    pub fn json(&self) -> Value {
+        serde_json::from_slice(&self.body).unwrap_or(Value::Null)
+    }
+    /// A header value as text.
+    pub fn header(&self, name: &str) -> Option<&str> {
+        self.headers.get(name).and_then(|v| v.to_str().ok())
+    }
+    /// The first 600 characters of the body, for failure messages.
+    pub fn text(&self) -> String {
+        String::from_utf8_lossy(&self.body)
+            .chars()
+            .take(600)
+            .collect()
+    }
+}
+
+/// A fresh migrated service in a temp dir, driven in-process through `oneshot`.
+pub struct App {
+    _dir: TempDir,
+    /// The service state (database pool etc.).
+    pub state: AppState,
+    /// The router under test.
+    pub app: Router,
+    /// openapi.yaml, to check answers against.
+    pub spec: Spec,
+    /// An admin token.
+    pub admin: String,
+    /// An ingest token.
+    pub ingest: String,
+    /// A read token.
+    pub read: String,
+}
+
+impl App {
+    /// A service with the default test configuration.
+    pub async fn new() -> App {
+        Self::with(|_| {}).await
+    }
+
+    /// A service with the test configuration adjusted by `adjust`.
+    pub async fn with(adjust: impl FnOnce(&mut ServiceConfig)) -> App {
+        let dir = tempfile::tempdir().unwrap();
+        let state = api::test_state_with(&dir.path().join("t.db"), adjust)
+            .await
+            .unwrap();
+        let admin = api::create_token(&state, Scope::Admin).await.unwrap();
+        let ingest = api::create_token(&state, Scope::Ingest).await.unwrap();
+        let read = api::create_token(&state, Scope::Read).await.unwrap();
+        App {
+            app: api::router(state.clone()),
+            _dir: dir,
+            state,
+            spec: Spec::load(),
+            admin,
+            ingest,
+            read,
+        }
+    }
+
+    /// The database file of this service.
+    pub fn db_path(&self) -> std::path::PathBuf {
+        self._dir.path().join("t.db")
+    }
+
+    /// Sends a request as is; the answer is not checked.
+    pub async fn send(
+        &self,
+        method: &str,
+        path: &str,
+        token: Option<&str>,
+        content_type: Option<&str>,
+        body: Vec<u8>,
+        extra: &[(&str, HeaderValue)],
+    ) -> Resp {
+        let mut b = Request::builder().method(method).uri(path);
+        if let Some(t) = token {
+            b = b.header("authorization", format!("Bearer {t}"));
+        }
+        if let Some(ct) = content_type {
+            b = b.header("content-type", ct);
+        }
+        for (k, v) in extra {
+            b = b.header(*k, v.clone());
+        }
+        let resp = self
+            .app
+            .clone()
+            .oneshot(b.body(Body::from(body)).unwrap())
+            .await
+            .unwrap();
+        let status = resp.status().as_u16();
+        let headers = resp.headers().clone();
+        let body = resp
+            .into_body()
+            .collect()
+            .await
+            .unwrap()
+            .to_bytes()
+            .to_vec();
+        Resp {
+            status,
+            headers,
+            body,
+        }
+    }
+
+    /// Like [`App::send`] with text header values; the answer is not checked.
+    pub async fn req_unchecked(
+        &self,
+        method: &str,
+        path: &str,
+        token: Option<&str>,
+        content_type: Option<&str>,
+        body: Vec<u8>,
+        extra: &[(&str, &str)],
+    ) -> Resp {
+        let extra: Vec<(&str, HeaderValue)> = extra
+            .iter()
+            .map(|(k, v)| (*k, HeaderValue::from_str(v).unwrap()))
+            .collect();
+        self.send(method, path, token, content_type, body, &extra)
+            .await
+    }
+
+    /// Sends a request and checks the answer against openapi.yaml (and that it is no 500).
+    pub async fn req(
+        &self,
+        method: &str,
+        path: &str,
+        token: Option<&str>,
+        content_type: Option<&str>,
+        body: Vec<u8>,
+    ) -> Resp {
+        let r = self
+            .send(method, path, token, content_type, body, &[])
+            .await;
+        if let Err(e) =
+            self.spec
+                .check_response(method, path, r.status, r.header("content-type"), &r.body)
+        {
+            panic!(
+                "{method} {path} -> {}: {e}\n{}",
+                r.status,
+                String::from_utf8_lossy(&r.body)
+            );
+        }
+        assert!(r.status != 500, "{method} {path} gave 500");
+        r
+    }
+
+    /// A checked GET.
+    pub async fn get(&self, path: &str, token: Option<&str>) -> Resp {
+        self.req("GET", path, token, None, vec![]).await
+    }
+
+    /// A checked request with a JSON body.
+    pub async fn json(&self, method: &str, path: &str, token: Option<&str>, v: &Value) -> Resp {
+        self.req(
+            method,
+            path,
+            token,
+            Some("application/json"),
+            serde_json::to_vec(v).unwrap(),
+        )
+        .await
+    }
+}
+
+/// Stops a child process: SIGTERM with up to `grace` to exit, then SIGKILL; always reaped.
+pub fn stop_child(child: &mut std::process::Child, grace: std::time::Duration) {
+    let graceful = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    let deadline = std::time::Instant::now()
+        + if graceful {
+            grace
+        } else {
+            std::time::Duration::ZERO
+        };
+    while std::time::Instant::now() < deadline {
+        if let Ok(Some(_)) = child.try_wait() {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
+/// Creates a token of `scope` in the database at `db` with `weldforce token create`.
+pub fn cli_token(db: &std::path::Path, scope: &str) -> String {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_weldforce"))
+        .args(["token", "create", "--scope", scope, "--database"])
+        .arg(db)
+        .env_remove("WELDFORCE_DATABASE")
+        .output()
+        .expect("run token create");
+    assert!(
+        out.status.success(),
+        "token create: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).trim().to_string()
 }
