@@ -191,7 +191,7 @@ impl Engine {
         if w.duration_s() < duration_s {
             let d = duration_s.max(2.0 * w.duration_s());
             *w = Arc::new(RampResponse::compute(&self.transfer, d));
-            // Kernels were sampled from the old tables; they stay valid but are rebuilt lazily.
+            // Cached kernels sampled the old tables over their own range, which stays valid.
         }
         Arc::clone(&w)
     }

@@ -38,16 +38,21 @@ pub struct Population {
     pub compact: bool,
 }
 
+/// Pushes `<column> IN (?, ?, ...)` binding every id.
+fn push_in(qb: &mut QueryBuilder<'_, Sqlite>, column: &str, ids: &[String]) {
+    qb.push(column).push(" IN (");
+    let mut sep = qb.separated(", ");
+    for s in ids {
+        sep.push_bind(s.clone());
+    }
+    qb.push(")");
+}
+
 /// Pushes `WHERE ...` of the filter on `measurements` (aliased `m`).
 fn push_filter(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
     qb.push(" WHERE 1 = 1");
     if !f.section_ids.is_empty() {
-        qb.push(" AND m.section_id IN (");
-        let mut sep = qb.separated(", ");
-        for s in &f.section_ids {
-            sep.push_bind(s.clone());
-        }
-        qb.push(")");
+        push_in(qb, " AND m.section_id", &f.section_ids);
     }
     if let Some(from) = &f.measured_from {
         qb.push(" AND m.measured_at >= ").push_bind(from.clone());
@@ -179,12 +184,7 @@ pub async fn load_with_speeds(
 ) -> Result<Population, StoreError> {
     let mut qb = QueryBuilder::<Sqlite>::new("SELECT DISTINCT line_speed_kmh FROM sections");
     if !f.section_ids.is_empty() {
-        qb.push(" WHERE section_id IN (");
-        let mut sep = qb.separated(", ");
-        for s in &f.section_ids {
-            sep.push_bind(s.clone());
-        }
-        qb.push(")");
+        push_in(&mut qb, " WHERE section_id", &f.section_ids);
     }
     let line: Vec<(f64,)> = qb.build_query_as().fetch_all(pool).await?;
     let mut speeds: Vec<f64> = expected_speeds_kmh
@@ -292,12 +292,7 @@ pub async fn fingerprint(pool: &SqlitePool, f: &PopulationFilter) -> Result<Stri
         "SELECT COUNT(*), TOTAL(done), TOTAL(failed), COALESCE(MAX(updated_at), '') FROM jobs",
     );
     if !f.section_ids.is_empty() {
-        qb.push(" WHERE section_id IN (");
-        let mut sep = qb.separated(", ");
-        for s in &f.section_ids {
-            sep.push_bind(s.clone());
-        }
-        qb.push(")");
+        push_in(&mut qb, " WHERE section_id", &f.section_ids);
     }
     let row = qb.build().fetch_one(pool).await?;
     let jobs: i64 = row.try_get(0)?;
@@ -317,13 +312,8 @@ pub async fn missing_sections(
     if ids.is_empty() {
         return Ok(Vec::new());
     }
-    let mut qb =
-        QueryBuilder::<Sqlite>::new("SELECT section_id FROM sections WHERE section_id IN (");
-    let mut sep = qb.separated(", ");
-    for s in ids {
-        sep.push_bind(s.clone());
-    }
-    qb.push(")");
+    let mut qb = QueryBuilder::<Sqlite>::new("SELECT section_id FROM sections");
+    push_in(&mut qb, " WHERE section_id", ids);
     let found: Vec<(String,)> = qb.build_query_as().fetch_all(pool).await?;
     Ok(ids
         .iter()
