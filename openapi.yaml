@@ -15,8 +15,15 @@ info:
 
     Authentication: `Authorization: Bearer <token>`. Scopes: `ingest` (uploads; may follow jobs),
     `read` (queries, dashboards) and `admin` (sections and tokens; implies the other two).
-    For read endpoints the token may instead come from the HttpOnly cookie `weldforce_token`
-    (the dashboard). With the service's `--public-read` flag, read endpoints need no token.
+    For read endpoints the credential may instead be the dashboard's HttpOnly, SameSite=Strict
+    cookie `weldforce_token`: it carries a server-side session id made by the dashboard sign-in
+    (random, stored hashed, 12 h, bound to the token it was made from; ended by sign-out and by
+    revoking that token), never a token, and a session id is not accepted as a bearer token.
+    With the service's `--public-read` flag, read endpoints need no token.
+
+    Every operation may answer 503 with `Retry-After` (problem+json) when the service is at its
+    connection cap (`/healthz` and `/readyz` keep answering normally), and uploads also when the
+    cap on uploads in flight is reached.
 servers:
   - url: http://127.0.0.1:8080
 security:
@@ -55,7 +62,7 @@ paths:
           content:
             application/json:
               schema: {$ref: '#/components/schemas/Status'}
-        '503': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /openapi.yaml:
     get:
       tags: [operations]
@@ -64,10 +71,13 @@ paths:
       security: []
       responses:
         '200':
-          description: The OpenAPI document.
+          description: 'This OpenAPI 3.1 document as YAML (content type `application/yaml`).'
           content:
             application/yaml:
-              schema: {type: string}
+              # A YAML-aware validator parses the body before checking it: the schema describes
+              # the parsed document (a mapping), not the text.
+              schema: {$ref: '#/components/schemas/OpenApiDocument'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /metrics:
     get:
       tags: [operations]
@@ -85,6 +95,7 @@ paths:
           content:
             text/plain:
               schema: {type: string}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/sections:
     get:
       tags: [sections]
@@ -103,6 +114,7 @@ paths:
         '401': {$ref: '#/components/responses/Problem'}
         '403': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
     post:
       tags: [sections]
       summary: Create a section (admin).
@@ -128,6 +140,7 @@ paths:
         '413': {$ref: '#/components/responses/Problem'}
         '415': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/sections/{section_id}:
     parameters:
       - {$ref: '#/components/parameters/section_id'}
@@ -144,6 +157,7 @@ paths:
         '401': {$ref: '#/components/responses/Problem'}
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
     patch:
       tags: [sections]
       summary: Change a section (admin). A change of parameters or line speed re-queues its welds.
@@ -171,6 +185,7 @@ paths:
         '413': {$ref: '#/components/responses/Problem'}
         '415': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/sections/{section_id}/measurements:
     parameters:
       - {$ref: '#/components/parameters/section_id'}
@@ -224,10 +239,13 @@ paths:
         '415': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
         '503':
-          description: The database stayed busy (locked by other writers) beyond its timeout; nothing was stored. Retry after `Retry-After` seconds.
+          description: |
+            Nothing was stored; retry after `Retry-After` seconds. Either the cap on uploads in
+            flight (`--max-uploads`) is reached (answered before the body is read), the service is
+            at its connection cap (`--max-connections`), or the database stayed busy (locked by
+            other writers) beyond its timeout.
           headers:
-            Retry-After:
-              schema: {type: integer}
+            Retry-After: {$ref: '#/components/headers/Retry-After'}
           content:
             application/problem+json:
               schema: {$ref: '#/components/schemas/Problem'}
@@ -257,6 +275,7 @@ paths:
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/measurements/{measurement_id}:
     parameters:
       - {$ref: '#/components/parameters/measurement_id'}
@@ -274,6 +293,7 @@ paths:
         '401': {$ref: '#/components/responses/Problem'}
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/measurements/{measurement_id}/history:
     parameters:
       - {$ref: '#/components/parameters/measurement_id'}
@@ -284,7 +304,7 @@ paths:
       parameters:
         - {name: speed_kmh, in: query, required: true, description: 'Any speed in 10–400 km/h, not only the computed set: the history is computed on demand.', schema: {type: number, minimum: 10, maximum: 400}}
         - {name: direction, in: query, required: false, schema: {type: string, enum: [forward, reverse], default: forward}}
-        - {name: points, in: query, required: false, schema: {type: integer, minimum: 2, maximum: 20000, default: 1000}}
+        - {name: points, in: query, required: false, description: 'Samples of each history; `points × samples` of the profile is capped (422 beyond, see the answer).', schema: {type: integer, minimum: 2, maximum: 20000, default: 1000}}
       responses:
         '200':
           description: The histories.
@@ -295,7 +315,8 @@ paths:
         '401': {$ref: '#/components/responses/Problem'}
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
-        '422': {$ref: '#/components/responses/Problem'}
+        '422': {$ref: '#/components/responses/HistoryTooLarge'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/jobs/{job_id}:
     parameters:
       - {name: job_id, in: path, required: true, schema: {type: string}}
@@ -312,6 +333,7 @@ paths:
         '401': {$ref: '#/components/responses/Problem'}
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/tokens:
     get:
       tags: [tokens]
@@ -325,6 +347,7 @@ paths:
               schema: {$ref: '#/components/schemas/TokenList'}
         '401': {$ref: '#/components/responses/Problem'}
         '403': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
     post:
       tags: [tokens]
       summary: Create a token (admin); the secret is in this answer only.
@@ -346,6 +369,7 @@ paths:
         '413': {$ref: '#/components/responses/Problem'}
         '415': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/tokens/{token_id}:
     parameters:
       - {name: token_id, in: path, required: true, schema: {type: string}}
@@ -358,6 +382,7 @@ paths:
         '401': {$ref: '#/components/responses/Problem'}
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/sections/{section_id}/statistics:
     parameters:
       - {$ref: '#/components/parameters/section_id'}
@@ -389,6 +414,7 @@ paths:
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/statistics:
     get:
       tags: [statistics]
@@ -411,6 +437,7 @@ paths:
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/forecast:
     get:
       tags: [statistics]
@@ -439,6 +466,7 @@ paths:
         '401': {$ref: '#/components/responses/Problem'}
         '403': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/export/welds.csv:
     get:
       tags: [export]
@@ -459,6 +487,7 @@ paths:
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/export/welds.json:
     get:
       tags: [export]
@@ -481,6 +510,7 @@ paths:
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /:
     get:
       tags: [dashboard]
@@ -489,6 +519,7 @@ paths:
       security: []
       responses:
         '303': {description: See /dashboard.}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /dashboard:
     get:
       tags: [dashboard]
@@ -502,7 +533,7 @@ paths:
         '401': {$ref: '#/components/responses/Html'}
         '403': {$ref: '#/components/responses/Html'}
         '404': {$ref: '#/components/responses/Html'}
-        '503': {$ref: '#/components/responses/Html'}
+        '503': {$ref: '#/components/responses/UnavailablePage'}
   /dashboard/sections/{section_id}:
     parameters:
       - {$ref: '#/components/parameters/section_id'}
@@ -513,7 +544,7 @@ paths:
       security: [{cookie: []}, {bearer: []}, {}]
       parameters:
         - {name: direction, in: query, required: false, description: Running direction of the charts and statistics., schema: {type: string, enum: [forward, reverse, both], default: forward}}
-        - {name: page, in: query, required: false, description: Page of the maintenance list (50 rows), from 0., schema: {type: integer, minimum: 0}}
+        - {name: page, in: query, required: false, description: 'Page of the maintenance list (50 rows), from 0.', schema: {type: integer, minimum: 0}}
       responses:
         '200': {$ref: '#/components/responses/Html'}
         '303': {description: Not signed in; redirect to the sign-in form.}
@@ -521,7 +552,7 @@ paths:
         '401': {$ref: '#/components/responses/Html'}
         '403': {$ref: '#/components/responses/Html'}
         '404': {$ref: '#/components/responses/Html'}
-        '503': {$ref: '#/components/responses/Html'}
+        '503': {$ref: '#/components/responses/UnavailablePage'}
   /dashboard/sections/{section_id}/welds/{weld_id}:
     parameters:
       - {$ref: '#/components/parameters/section_id'}
@@ -542,7 +573,7 @@ paths:
         '401': {$ref: '#/components/responses/Html'}
         '403': {$ref: '#/components/responses/Html'}
         '404': {$ref: '#/components/responses/Html'}
-        '503': {$ref: '#/components/responses/Html'}
+        '503': {$ref: '#/components/responses/UnavailablePage'}
   /dashboard/sign-in:
     get:
       tags: [dashboard]
@@ -553,9 +584,10 @@ paths:
         - {name: next, in: query, required: false, description: Dashboard path to return to after signing in., schema: {type: string}}
       responses:
         '200': {$ref: '#/components/responses/Html'}
+        '503': {$ref: '#/components/responses/Unavailable'}
     post:
       tags: [dashboard]
-      summary: Sign in with a read token; sets the HttpOnly SameSite cookie weldforce_token.
+      summary: Sign in with a read token; starts a 12 h session and sets its id (not the token) in the HttpOnly SameSite cookie weldforce_token.
       operationId: dashboardSignIn
       security: []
       requestBody:
@@ -574,27 +606,30 @@ paths:
         '403': {$ref: '#/components/responses/Html'}
         '415': {$ref: '#/components/responses/Html'}
         '422': {$ref: '#/components/responses/Html'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /dashboard/sign-in/{code}:
     parameters:
       - {name: code, in: path, required: true, schema: {type: string}}
     get:
       tags: [dashboard]
-      summary: One-time sign-in link (printed by `weldforce demo`).
+      summary: One-time sign-in link (printed by `weldforce demo`, valid 24 h, used once); starts a session like the form. The code is redacted in the request log.
       operationId: dashboardSignInLink
       security: []
       responses:
         '303': {description: Signed in; redirect to the dashboard.}
         '401': {$ref: '#/components/responses/Html'}
         '404': {$ref: '#/components/responses/Html'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /dashboard/sign-out:
     post:
       tags: [dashboard]
-      summary: Sign out (clears the cookie).
+      summary: Sign out (ends the session on the server and clears the cookie).
       operationId: dashboardSignOut
       security: []
       responses:
         '303': {description: Signed out; redirect to the sign-in form.}
         '403': {$ref: '#/components/responses/Html'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /dashboard/assets/style.css:
     get:
       tags: [dashboard]
@@ -607,6 +642,7 @@ paths:
           content:
             text/css:
               schema: {type: string}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /dashboard/assets/app.js:
     get:
       tags: [dashboard]
@@ -619,6 +655,7 @@ paths:
           content:
             text/javascript:
               schema: {type: string}
+        '503': {$ref: '#/components/responses/Unavailable'}
 components:
   securitySchemes:
     bearer:
@@ -629,7 +666,7 @@ components:
       type: apiKey
       in: cookie
       name: weldforce_token
-      description: A read token in an HttpOnly SameSite cookie; accepted on read endpoints only.
+      description: A dashboard session id (made by the sign-in, never a token) in an HttpOnly SameSite cookie; accepted on read endpoints only.
   parameters:
     section_id:
       name: section_id
@@ -664,6 +701,10 @@ components:
       required: false
       description: Opaque; the `next_cursor` of the previous page.
       schema: {type: string}
+  headers:
+    Retry-After:
+      description: Seconds to wait before retrying.
+      schema: {type: integer, minimum: 0}
   responses:
     Html:
       description: An HTML page (errors are HTML pages with the matching status).
@@ -675,7 +716,45 @@ components:
       content:
         application/problem+json:
           schema: {$ref: '#/components/schemas/Problem'}
+    Unavailable:
+      description: |
+        The service cannot take this request now: it is at its connection cap (a connection beyond
+        `--max-connections` is answered once and closed; `/healthz` and `/readyz` still answer), or
+        the database is unavailable or busy. Nothing was changed; retry after `Retry-After` seconds.
+      headers:
+        Retry-After: {$ref: '#/components/headers/Retry-After'}
+      content:
+        application/problem+json:
+          schema: {$ref: '#/components/schemas/Problem'}
+    UnavailablePage:
+      description: |
+        A dashboard page that cannot be built now (an HTML page), or the connection cap is reached
+        (problem+json, with `Retry-After`).
+      headers:
+        Retry-After: {$ref: '#/components/headers/Retry-After'}
+      content:
+        text/html:
+          schema: {type: string}
+        application/problem+json:
+          schema: {$ref: '#/components/schemas/Problem'}
+    HistoryTooLarge:
+      description: |
+        An invalid parameter, or a history too costly to compute: `points × samples` of the
+        measurement's profile is over the cap (2 000 000; `detail` names the most points this
+        measurement allows). The problem's `errors` name the field (`points`).
+      content:
+        application/problem+json:
+          schema: {$ref: '#/components/schemas/Problem'}
   schemas:
+    OpenApiDocument:
+      description: An OpenAPI 3.1 document (the parsed YAML of `GET /openapi.yaml`).
+      type: object
+      required: [openapi, info, paths]
+      properties:
+        openapi: {type: string, pattern: '^3\.1\.'}
+        info: {type: object}
+        paths: {type: object}
+        components: {type: object}
     ExportRow:
       type: object
       additionalProperties: false
@@ -1169,16 +1248,16 @@ components:
         wheel_radius_m: {type: number, minimum: 0.1, maximum: 2}
         railhead_radius_m: {type: number, minimum: 0.05, maximum: 5}
         wheel_mass_kg: {type: number, minimum: 10, maximum: 100000}
-        primary_stiffness_n_per_m: {type: number, minimum: 1000, maximum: 1.0e10}
-        hertz_stiffness_n_per_m: {type: number, minimum: 1.0e7, maximum: 1.0e12, description: 'Omitted: derived from Eq. 36.'}
+        primary_stiffness_n_per_m: {type: number, minimum: 1000, maximum: 1.0e+10}
+        hertz_stiffness_n_per_m: {type: number, minimum: 1.0e+7, maximum: 1.0e+12, description: 'Omitted: derived from Eq. 36.'}
     TrackOverrides:
       type: object
       additionalProperties: false
       description: Overrides of single track parameters (SI); defaults are those of the rail preset.
       properties:
-        bending_stiffness_n_m2: {type: number, minimum: 10000, maximum: 1.0e9}
+        bending_stiffness_n_m2: {type: number, minimum: 10000, maximum: 1.0e+9}
         rail_mass_kg_per_m: {type: number, minimum: 5, maximum: 500}
-        support_stiffness_n_per_m2: {type: number, minimum: 100000, maximum: 1.0e11}
+        support_stiffness_n_per_m2: {type: number, minimum: 100000, maximum: 1.0e+11}
     SectionCreate:
       type: object
       additionalProperties: false

@@ -184,8 +184,21 @@ async fn tokens_scopes_cookie_and_public_read() {
             .status,
         200
     );
-    // The cookie carries read tokens for reads only, never for writes.
-    let cookie = format!("theme=dark; weldforce_token={}", app.read);
+    // The cookie carries a dashboard session (never a token) for reads only, never for writes.
+    let session_of = |token: String| {
+        let db = app.state.db.clone();
+        async move {
+            let info = weldforce::store::tokens::verify(&db, &token)
+                .await
+                .unwrap()
+                .unwrap();
+            weldforce::store::sessions::create(&db, &info, Duration::from_secs(3600))
+                .await
+                .unwrap()
+        }
+    };
+    let read_session = session_of(app.read.clone()).await;
+    let cookie = format!("theme=dark; weldforce_token={read_session}");
     let r = app
         .req_unchecked(
             "GET",
@@ -197,7 +210,20 @@ async fn tokens_scopes_cookie_and_public_read() {
         )
         .await;
     assert_eq!(r.status, 200);
-    let admin_cookie = format!("weldforce_token={}", app.admin);
+    // A raw token in the cookie is no credential.
+    let raw = format!("weldforce_token={}", app.read);
+    let r = app
+        .req_unchecked(
+            "GET",
+            "/api/v1/sections/S1",
+            None,
+            None,
+            vec![],
+            &[("cookie", &raw)],
+        )
+        .await;
+    assert_eq!(r.status, 401);
+    let admin_cookie = format!("weldforce_token={}", session_of(app.admin.clone()).await);
     let r = app
         .req_unchecked(
             "POST",

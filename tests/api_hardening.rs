@@ -509,16 +509,31 @@ async fn bad_requests_are_4xx_problems_and_change_nothing() {
     app.section("S1", 100.0).await;
     let r = app.upload_json("S1", &json_batch("m", 2, 7)).await;
     assert_eq!(r.status, 202, "{}", r.text());
-    let before = app.snapshot().await;
     let cases = bad_cases();
     assert!(cases.len() > 120, "{} cases", cases.len());
+    // The dashboard cookie carries a server-side session id, never a token: real sessions.
+    let session_of = |token: String| {
+        let db = app.state.db.clone();
+        async move {
+            let info = weldforce::store::tokens::verify(&db, &token)
+                .await
+                .unwrap()
+                .expect("the token is valid");
+            weldforce::store::sessions::create(&db, &info, Duration::from_secs(600))
+                .await
+                .unwrap()
+        }
+    };
+    let admin_session = session_of(app.admin.clone()).await;
+    let read_session = session_of(app.read.clone()).await;
+    let before = app.snapshot().await;
     for mut c in cases {
         for (_, v) in c.extra.iter_mut() {
             let s = String::from_utf8_lossy(v.as_bytes()).to_string();
             if s.contains("PLACEHOLDER") {
                 let s = s
-                    .replace("PLACEHOLDER_ADMIN", &app.admin)
-                    .replace("PLACEHOLDER_READ", &app.read);
+                    .replace("PLACEHOLDER_ADMIN", &admin_session)
+                    .replace("PLACEHOLDER_READ", &read_session);
                 *v = HeaderValue::from_str(&s).unwrap();
             }
         }

@@ -28,6 +28,8 @@ struct Demo {
     /// Path of the one-time sign-in link.
     link_path: String,
     token: String,
+    /// The dashboard session (cookie value) of a form sign-in with `token`.
+    session: String,
     db: PathBuf,
     lines: mpsc::Receiver<String>,
     _dir: tempfile::TempDir,
@@ -75,11 +77,28 @@ impl Demo {
         let link = link.expect("link");
         let after_scheme = link.strip_prefix("http://").expect("http link");
         let (host, path) = after_scheme.split_at(after_scheme.find('/').expect("path"));
+        let token = token.expect("token");
+        // The cookie holds a session id, not the token: sign in once with the form.
+        let signed_in = http(
+            host,
+            "POST",
+            "/dashboard/sign-in",
+            &[("Content-Type", "application/x-www-form-urlencoded")],
+            format!("token={}&next=%2Fdashboard", form_encode(&token)).as_bytes(),
+        );
+        assert_eq!(signed_in.status, 303, "demo sign-in");
+        let session = signed_in
+            .header("set-cookie")
+            .and_then(|c| c.strip_prefix("weldforce_token="))
+            .and_then(|c| c.split(';').next())
+            .expect("session cookie")
+            .to_string();
         Demo {
             child,
             host: host.to_string(),
             link_path: path.to_string(),
-            token: token.expect("token"),
+            token,
+            session,
             db,
             lines: rx,
             _dir: dir,
@@ -110,7 +129,7 @@ impl Demo {
     }
 
     fn cookie(&self) -> String {
-        format!("weldforce_token={}", self.token)
+        format!("weldforce_token={}", self.session)
     }
 
     fn get(&self, path: &str) -> Resp {
@@ -325,17 +344,24 @@ fn sign_in_pages_links_and_exports_over_http() {
         Some("/dashboard/sections/regional-north")
     );
     let cookie = r.header("set-cookie").expect("cookie set").to_string();
-    assert!(cookie.starts_with(&format!("weldforce_token={};", demo.token)));
+    // The cookie holds a fresh session id, never the token.
+    assert!(cookie.starts_with("weldforce_token=") && !cookie.contains(&demo.token));
+    assert!(!cookie.contains(&demo.session), "a new session per sign-in");
     assert!(cookie.contains("HttpOnly") && cookie.contains("SameSite=Strict"));
-    // An ingest token in the cookie is not a reader.
-    let r = http(
-        &demo.host,
-        "GET",
-        "/dashboard",
-        &[("Cookie", &format!("weldforce_token={ingest}"))],
-        b"",
-    );
-    assert_eq!(r.status, 403);
+    // A token in the cookie (ingest or read) is no credential: back to the sign-in form.
+    for t in [&ingest, &demo.token] {
+        let r = http(
+            &demo.host,
+            "GET",
+            "/dashboard",
+            &[("Cookie", &format!("weldforce_token={t}"))],
+            b"",
+        );
+        assert_eq!(r.status, 303);
+        assert!(r
+            .header("location")
+            .is_some_and(|l| l.starts_with("/dashboard/sign-in")));
+    }
     // Sign out clears the cookie.
     let r = http(&demo.host, "POST", "/dashboard/sign-out", &[], b"");
     assert_eq!(r.status, 303);
@@ -348,7 +374,7 @@ fn sign_in_pages_links_and_exports_over_http() {
     assert_eq!(r.status, 303);
     assert!(r
         .header("set-cookie")
-        .is_some_and(|c| c.contains(&demo.token)));
+        .is_some_and(|c| c.starts_with("weldforce_token=") && !c.contains(&demo.token)));
     assert_eq!(
         http(&demo.host, "GET", &demo.link_path, &[], b"").status,
         404

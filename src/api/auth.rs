@@ -1,17 +1,22 @@
 //! Bearer-token authentication and scope checks as extractors.
 //!
-//! A token comes from `Authorization: Bearer <token>`, or — for read access only, so that
-//! the dashboard can use an HttpOnly SameSite cookie — from the cookie [`TOKEN_COOKIE`].
-//! Cookies never authorise writes (no CSRF surface). With `public_read` on, reads need no
-//! token at all; a token that is presented must still be valid.
+//! A token comes from `Authorization: Bearer <token>`. For read access only, the dashboard's
+//! HttpOnly SameSite cookie [`TOKEN_COOKIE`] is accepted too: it carries a server-side session
+//! id ([`crate::store::sessions`]), never a token, so a stolen cookie is no API token and a
+//! session id is no bearer token. Cookies never authorise writes (no CSRF surface). With
+//! `public_read` on, reads need no token at all; a token or session that is presented must
+//! still be valid.
 
 use super::{AppError, AppState};
+use crate::store::sessions;
 use crate::store::tokens::{self, Scope, TokenInfo};
 use axum::extract::FromRequestParts;
 use axum::http::header::{AUTHORIZATION, COOKIE};
 use axum::http::request::Parts;
+use axum::http::HeaderMap;
 
-/// Name of the cookie that may carry a read token.
+/// Name of the dashboard cookie; its value is a session id (the name is kept from the
+/// versions that stored the token itself, so old cookies are simply refused and cleared).
 pub const TOKEN_COOKIE: &str = "weldforce_token";
 
 /// Who is calling: the verified token, or `None` for an anonymous public read.
@@ -39,9 +44,9 @@ fn bearer(parts: &Parts) -> Result<Option<String>, AppError> {
     }
 }
 
-fn cookie(parts: &Parts) -> Option<String> {
-    parts
-        .headers
+/// The value of the dashboard cookie (a session id), if the request carries a non-empty one.
+pub(crate) fn session_cookie(headers: &HeaderMap) -> Option<String> {
+    headers
         .get_all(COOKIE)
         .iter()
         .filter_map(|v| v.to_str().ok())
@@ -52,23 +57,26 @@ fn cookie(parts: &Parts) -> Option<String> {
         .filter(|v| !v.is_empty())
 }
 
-/// Verifies the presented token, if any (`allow_cookie`: also look at the cookie).
+/// Verifies the presented token, if any (`allow_cookie`: else the session of the cookie).
 async fn presented(
     parts: &Parts,
     state: &AppState,
     allow_cookie: bool,
 ) -> Result<Option<TokenInfo>, AppError> {
-    let token = match bearer(parts)? {
-        Some(t) => Some(t),
-        None if allow_cookie => cookie(parts),
-        None => None,
-    };
-    let Some(token) = token else {
+    if let Some(token) = bearer(parts)? {
+        return match tokens::verify(&state.db, &token).await? {
+            Some(info) => Ok(Some(info)),
+            None => Err(AppError::unauthorized("unknown or revoked token")),
+        };
+    }
+    let Some(session) = session_cookie(&parts.headers).filter(|_| allow_cookie) else {
         return Ok(None);
     };
-    match tokens::verify(&state.db, &token).await? {
+    match sessions::verify(&state.db, &session).await? {
         Some(info) => Ok(Some(info)),
-        None => Err(AppError::unauthorized("unknown or revoked token")),
+        None => Err(AppError::unauthorized(
+            "unknown, expired or ended dashboard session; sign in again",
+        )),
     }
 }
 
@@ -106,7 +114,8 @@ async fn require(
     }
 }
 
-/// Read access: a `read` or `admin` token (header or cookie), or nothing when public reads are on.
+/// Read access: a `read` or `admin` token (header) or session (cookie), or nothing when
+/// public reads are on.
 #[derive(Debug, Clone)]
 pub struct RequireRead(pub Caller);
 

@@ -11,6 +11,63 @@ use serde::{Deserialize, Serialize};
 /// Media type of every error body.
 pub const PROBLEM_JSON: &str = "application/problem+json";
 
+/// Most characters of an input value echoed in an error answer; a longer value is cut
+/// with an ellipsis and its length, so an absurd input is never sent back whole.
+pub const MAX_ECHO_CHARS: usize = 100;
+
+/// A quoted echo longer than this is clipped by [`clip_echoes`]: the allowance above
+/// [`MAX_ECHO_CHARS`] leaves a value already cut by [`clip`] (ellipsis and length) as it is.
+const ECHO_CLIP_THRESHOLD: usize = MAX_ECHO_CHARS + 30;
+
+/// Most characters of a whole `detail` or `reason`, the last guard against echoes that
+/// were not quoted.
+pub const MAX_MESSAGE_CHARS: usize = 2_000;
+
+/// At most [`MAX_ECHO_CHARS`] characters of `value` for an error message; a longer value
+/// ends in `…` and states its original length in characters.
+pub fn clip(value: &str) -> String {
+    clip_to(value, MAX_ECHO_CHARS)
+}
+
+/// At most `max` characters of `value`, then `… (N characters)`.
+fn clip_to(value: &str, max: usize) -> String {
+    match value.char_indices().nth(max) {
+        Some((at, _)) => format!("{}… ({} characters)", &value[..at], value.chars().count()),
+        None => value.to_string(),
+    }
+}
+
+/// `msg` with every quoted segment (`'…'`, `"…"` or `` `…` ``, as handlers and serde quote
+/// input) longer than the threshold clipped by [`clip`], and the whole message cut at
+/// [`MAX_MESSAGE_CHARS`]. Applied to every answer centrally, so a value echoed by a library
+/// message (serde, axum rejections) or a handler that forgot [`clip`] stays bounded.
+pub fn clip_echoes(msg: &str) -> String {
+    const QUOTES: [char; 3] = ['\'', '"', '`'];
+    let mut out = String::with_capacity(msg.len().min(4 * MAX_MESSAGE_CHARS));
+    let mut rest = msg;
+    while let Some(open) = rest.find(QUOTES) {
+        let q = rest[open..].chars().next().unwrap_or('"');
+        let body_start = open + q.len_utf8();
+        out.push_str(&rest[..body_start]);
+        rest = &rest[body_start..];
+        // Unterminated: not an echo we can delimit; the total cap below still applies.
+        let Some(close) = rest.find(q) else { break };
+        let content = &rest[..close];
+        if content.chars().nth(ECHO_CLIP_THRESHOLD).is_some() {
+            out.push_str(&clip(content));
+        } else {
+            out.push_str(content);
+        }
+        out.push(q);
+        rest = &rest[close + q.len_utf8()..];
+        if out.len() > 4 * MAX_MESSAGE_CHARS {
+            break;
+        }
+    }
+    out.push_str(rest);
+    clip_to(&out, MAX_MESSAGE_CHARS)
+}
+
 /// One failing item of a validation error: which field, file row or batch index, and why.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct FieldError {
@@ -130,7 +187,7 @@ impl AppError {
     pub fn invalid_field(field: &str, reason: impl Into<String>) -> Self {
         let reason = reason.into();
         Self::Unprocessable(
-            format!("{field}: {reason}"),
+            format!("{}: {reason}", clip(field)),
             vec![FieldError::field(field, reason)],
         )
     }
@@ -191,11 +248,20 @@ impl AppError {
             | Self::UnsupportedMediaType(d)
             | Self::Unavailable(d) => (d.clone(), Vec::new()),
         };
+        // Every echo is bounded here, whatever the handler wrote (issue 8).
+        let errors = errors
+            .into_iter()
+            .map(|e| FieldError {
+                field: e.field.map(|f| clip(&f)),
+                reason: clip_echoes(&e.reason),
+                ..e
+            })
+            .collect();
         Problem {
             r#type: format!("urn:weldforce:problem:{}", self.slug()),
             title: status.canonical_reason().unwrap_or("Error").to_string(),
             status: status.as_u16(),
-            detail,
+            detail: clip_echoes(&detail),
             errors,
         }
     }
@@ -360,5 +426,58 @@ where
                 r.body_text()
             ))),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clip_keeps_short_values_and_cuts_long_ones_with_their_length() {
+        assert_eq!(clip("abc"), "abc");
+        let long = "é".repeat(30_000);
+        let c = clip(&long);
+        assert!(c.starts_with(&"é".repeat(MAX_ECHO_CHARS)));
+        assert!(c.ends_with("… (30000 characters)"), "{c}");
+        assert!(c.chars().count() < MAX_ECHO_CHARS + 30);
+    }
+
+    #[test]
+    fn quoted_echoes_are_clipped_once_and_messages_are_capped() {
+        let v = "x".repeat(30_000);
+        for q in ['\'', '"', '`'] {
+            let msg = format!("invalid value: {q}{v}{q}, expected a number");
+            let c = clip_echoes(&msg);
+            assert!(c.len() < 200, "{c}");
+            assert!(
+                c.ends_with(&format!("… (30000 characters){q}, expected a number")),
+                "{c}"
+            );
+        }
+        // Already clipped by a handler: left as it is (the length stays the original one).
+        let once = format!("'{}' is not a side", clip(&v));
+        assert_eq!(clip_echoes(&once), once);
+        // Short quotes and apostrophes are untouched.
+        let plain = "the batch's item 'm-1' isn't valid";
+        assert_eq!(clip_echoes(plain), plain);
+        // Unquoted echoes are bounded by the total cap.
+        let bare = format!("bad: {v}");
+        assert!(clip_echoes(&bare).chars().count() < MAX_MESSAGE_CHARS + 30);
+    }
+
+    #[test]
+    fn problems_clip_detail_fields_and_reasons() {
+        let v = "y".repeat(30_000);
+        let e = AppError::invalid_field(&v, format!("'{v}' is wrong"));
+        let p = e.problem();
+        let body = serde_json::to_string(&p).unwrap();
+        assert!(body.len() < 1_000, "{} bytes", body.len());
+        assert!(p.detail.contains("(30000 characters)"));
+        assert!(p.errors[0].reason.contains("(30000 characters)"));
+        assert!(p.errors[0]
+            .field
+            .as_deref()
+            .is_some_and(|f| f.ends_with("(30000 characters)")));
     }
 }

@@ -10,6 +10,7 @@
 //! Query parameters: `section_id` (repeatable, or comma-separated; default every section),
 //! `measurements=latest|all` (default latest), `speed_kmh` (only that speed).
 
+use super::validate::clip;
 use super::{ApiQuery, AppError, AppState, FieldError, RequireRead};
 use crate::dashboard::queries::{
     export_page, unknown_sections, ExportCursor, ExportMeasurement, ExportResult, ExportScope,
@@ -119,18 +120,20 @@ pub const CSV_HEADER: [&str; 25] = [
     "reverse_position_of_max_mm",
 ];
 
-/// A text field as CSV: quoted when needed; a leading `=`, `+`, `@`, tab or CR (which a
-/// spreadsheet would run as a formula) is defused with a leading apostrophe.
+/// Characters that make a spreadsheet read a cell as a formula (or, for tab and CR, that
+/// hide a formula after them): `=`, `+`, `-`, `@`, tab, CR.
+const FORMULA_STARTS: [char; 6] = ['=', '+', '-', '@', '\t', '\r'];
+
+/// A text field, defused against formula injection: a leading `'` (which spreadsheets show
+/// as nothing and which makes the cell text) when it starts with one of [`FORMULA_STARTS`],
+/// e.g. the weld id `-2+3+cmd|' /C calc'!A0`. Only text columns pass through here: a number
+/// such as `-1.25` in a numeric column is data and is written as it is. Quoting is left to
+/// the csv writer.
 fn csv_text(s: &str) -> String {
-    let s = if s.starts_with(['=', '+', '@', '\t', '\r']) {
+    if s.starts_with(FORMULA_STARTS) {
         format!("'{s}")
     } else {
         s.to_string()
-    };
-    if s.contains([',', '"', '\n', '\r']) || s.starts_with(' ') || s.ends_with(' ') {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s
     }
 }
 
@@ -146,7 +149,8 @@ fn csv_bool(v: Option<bool>) -> String {
 }
 
 impl ExportRow {
-    /// The row as CSV fields, in [`CSV_HEADER`] order.
+    /// The row as CSV fields, in [`CSV_HEADER`] order: text fields defused against formula
+    /// injection, not yet quoted (the csv writer quotes what needs it).
     pub fn csv_fields(&self) -> [String; 25] {
         [
             csv_text(&self.section_id),
@@ -286,6 +290,9 @@ pub struct ExportQuery {
     pub speed_kmh: Option<f64>,
 }
 
+/// Most sections one export may name: bounds the work (and the SQL) of one request.
+pub const MAX_EXPORT_SECTIONS: usize = 1_000;
+
 /// Parses the query pairs; every problem is reported at once.
 pub fn parse_query(pairs: &[(String, String)]) -> Result<ExportQuery, AppError> {
     let mut q = ExportQuery {
@@ -298,6 +305,13 @@ pub fn parse_query(pairs: &[(String, String)]) -> Result<ExportQuery, AppError> 
         match k.as_str() {
             "section_id" => {
                 for s in v.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+                    if q.section_ids.len() >= MAX_EXPORT_SECTIONS {
+                        errors.push(FieldError::field(
+                            "section_id",
+                            format!("more than {MAX_EXPORT_SECTIONS} sections in one export"),
+                        ));
+                        break;
+                    }
                     if !q.section_ids.iter().any(|x| x == s) {
                         q.section_ids.push(s.to_string());
                     }
@@ -308,14 +322,14 @@ pub fn parse_query(pairs: &[(String, String)]) -> Result<ExportQuery, AppError> 
                 "all" => q.scope = ExportScope::All,
                 _ => errors.push(FieldError::field(
                     "measurements",
-                    format!("'{v}' is not one of latest, all"),
+                    format!("'{}' is not one of latest, all", clip(v)),
                 )),
             },
             "speed_kmh" => match v.trim().parse::<f64>() {
                 Ok(s) if s.is_finite() && s > 0.0 => q.speed_kmh = Some(s),
                 _ => errors.push(FieldError::field(
                     "speed_kmh",
-                    format!("'{v}' is not a positive speed in km/h"),
+                    format!("'{}' is not a positive speed in km/h", clip(v)),
                 )),
             },
             other => errors.push(FieldError::field(
@@ -355,9 +369,20 @@ async fn export(
     let q = parse_query(pairs)?;
     let unknown = unknown_sections(&state.db, &q.section_ids).await?;
     if !unknown.is_empty() {
+        let n = unknown.len();
+        let named: Vec<String> = unknown
+            .iter()
+            .take(10)
+            .map(|s| format!("'{}'", clip(s)))
+            .collect();
+        let more = if n > named.len() {
+            format!(" and {} more", n - named.len())
+        } else {
+            String::new()
+        };
         return Err(AppError::not_found(format!(
-            "unknown section(s): {}",
-            unknown.join(", ")
+            "unknown section(s): {}{more}",
+            named.join(", ")
         )));
     }
     let (ctype, name) = match format {
@@ -391,23 +416,40 @@ struct StreamState {
     rows_written: u64,
 }
 
+/// A CSV writer of RFC 4180 records (CRLF, fields quoted when they hold a comma, a quote
+/// or a line break) into memory, one per page of the stream.
+fn csv_writer() -> csv::Writer<Vec<u8>> {
+    csv::WriterBuilder::new()
+        .terminator(csv::Terminator::CRLF)
+        .from_writer(Vec::new())
+}
+
+/// The CSV header line.
+fn csv_header() -> Vec<u8> {
+    let mut w = csv_writer();
+    // Writing to memory cannot fail.
+    let _ = w.write_record(CSV_HEADER);
+    w.into_inner().unwrap_or_default()
+}
+
 /// Formats one page of rows.
 fn format_rows(
-    out: &mut String,
     format: Format,
     rows_written: &mut u64,
     page: &[ExportMeasurement],
     results: &HashMap<String, Vec<ExportResult>>,
     speed: Option<f64>,
-) {
+) -> Vec<u8> {
+    let mut csv = (format == Format::Csv).then(csv_writer);
+    let mut out = String::new();
     for m in page {
         for row in rows_of(m, results.get(&m.measurement_id), speed) {
-            match format {
-                Format::Csv => {
-                    out.push_str(&row.csv_fields().join(","));
-                    out.push_str("\r\n");
+            match &mut csv {
+                Some(w) => {
+                    // Writing to memory cannot fail.
+                    let _ = w.write_record(row.csv_fields());
                 }
-                Format::Json => {
+                None => {
                     if *rows_written > 0 {
                         out.push_str(",\n");
                     }
@@ -417,6 +459,10 @@ fn format_rows(
             }
             *rows_written += 1;
         }
+    }
+    match csv {
+        Some(w) => w.into_inner().unwrap_or_default(),
+        None => out.into_bytes(),
     }
 }
 
@@ -439,15 +485,14 @@ fn stream(
             Phase::Start => {
                 st.phase = Phase::Rows;
                 let head = match st.format {
-                    Format::Csv => format!("{}\r\n", CSV_HEADER.join(",")),
-                    Format::Json => "[\n".to_string(),
+                    Format::Csv => csv_header(),
+                    Format::Json => b"[\n".to_vec(),
                 };
                 Some((Ok(Bytes::from(head)), st))
             }
             Phase::Rows => {
                 match export_page(&st.pool, &st.q.section_ids, st.q.scope, &st.cursor, PAGE).await {
                     Ok((page, results)) => {
-                        let mut out = String::new();
                         if let Some(last) = page.last() {
                             st.cursor = ExportCursor {
                                 section_id: last.section_id.clone(),
@@ -460,16 +505,10 @@ fn stream(
                             st.phase = Phase::Done;
                         }
                         let (format, speed) = (st.format, st.q.speed_kmh);
-                        format_rows(
-                            &mut out,
-                            format,
-                            &mut st.rows_written,
-                            &page,
-                            &results,
-                            speed,
-                        );
+                        let mut out =
+                            format_rows(format, &mut st.rows_written, &page, &results, speed);
                         if matches!(st.phase, Phase::Done) && st.format == Format::Json {
-                            out.push_str("\n]\n");
+                            out.extend_from_slice(b"\n]\n");
                         }
                         Some((Ok(Bytes::from(out)), st))
                     }
@@ -570,11 +609,51 @@ mod tests {
         keys_sorted.sort_unstable();
         assert_eq!(keys_sorted, header);
         let fields = row.csv_fields();
-        // The weld id starts with '=' and holds a comma: defused and quoted.
-        assert_eq!(fields[3], "\"'=w,1\"");
+        // The weld id starts with '=' and holds a comma: defused here, quoted by the writer.
+        assert_eq!(fields[3], "'=w,1");
         assert_eq!(fields[15], "30");
         assert_eq!(fields[21], "30");
         assert_eq!(fields[23], "", "no reverse result");
+    }
+
+    #[test]
+    fn csv_defuses_formulas_in_text_only_and_quotes_round_trip() {
+        let mut m = meas(true);
+        let rs = vec![res(140.0, "forward", 30.0, -1.25, false)];
+        let mut page = Vec::new();
+        for weld in [
+            "-2+3+cmd|' /C calc'!A0",
+            "=1+1",
+            "+1",
+            "@SUM(A1)",
+            "\tx",
+            "\rx",
+            "W 1,\"north\"",
+        ] {
+            m.weld_id = weld.into();
+            page.push(m.clone());
+        }
+        let mut results = HashMap::new();
+        results.insert("m1".to_string(), rs);
+        let mut n = 0;
+        let mut bytes = csv_header();
+        bytes.extend(format_rows(Format::Csv, &mut n, &page, &results, None));
+        let mut r = csv::Reader::from_reader(bytes.as_slice());
+        let header = r.headers().unwrap().clone();
+        assert_eq!(header.iter().collect::<Vec<_>>(), CSV_HEADER.to_vec());
+        let col = |name: &str| CSV_HEADER.iter().position(|h| *h == name).unwrap();
+        let rows: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();
+        assert_eq!(rows.len(), 7);
+        for (row, weld) in rows.iter().zip(&page) {
+            let got = &row[col("weld_id")];
+            if weld.weld_id.starts_with('W') {
+                assert_eq!(got, weld.weld_id, "quotes and commas round-trip");
+            } else {
+                assert_eq!(got, format!("'{}", weld.weld_id), "defused");
+            }
+            // Numbers are data: a negative force is not a formula.
+            assert_eq!(&row[col("min_force_kn")], "-1.25");
+        }
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! Measurements: batch upload (JSON, long CSV, RAILPROF ASCII), read with results, and
 //! time histories for plotting.
 
-use super::validate::{check_id, check_label, check_range, clip};
+use super::validate::{check_id, check_range, check_weld_id, clip};
 use super::{ApiPath, ApiQuery, AppError, AppState, FieldError, RequireIngest, RequireRead};
 use crate::analysis::{SpeedResult, MAX_SPEED_KMH, MIN_SPEED_KMH};
 use crate::geometry::{self, parse_railprof, Profile, ProfileError};
@@ -43,14 +43,53 @@ struct MeasurementIn {
     sample_interval_mm: f64,
     #[serde(default)]
     x0_mm: Option<f64>,
-    heights_mm: Vec<f64>,
+    heights_mm: Heights,
 }
 
-/// A JSON batch: items are decoded one by one so every bad item is reported.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct BatchIn {
-    measurements: Vec<serde_json::Value>,
+/// The heights of a JSON item, kept up to one past [`geometry::MAX_SAMPLES`] and counted
+/// beyond: an item of millions of heights costs no more memory than a rejected one needs.
+#[derive(Debug, Default)]
+struct Heights {
+    values: Vec<f64>,
+    total: usize,
+}
+
+impl<'de> Deserialize<'de> for Heights {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Heights;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("an array of heights in mm")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<Heights, A::Error> {
+                let cap = seq.size_hint().unwrap_or(0).min(geometry::MAX_SAMPLES + 1);
+                let mut h = Heights {
+                    values: Vec::with_capacity(cap),
+                    total: 0,
+                };
+                while h.values.len() <= geometry::MAX_SAMPLES {
+                    match seq.next_element::<f64>()? {
+                        Some(v) => h.values.push(v),
+                        None => {
+                            h.total = h.values.len();
+                            return Ok(h);
+                        }
+                    }
+                }
+                h.total = h.values.len();
+                // Over the limit already: count the rest without keeping (or typing) it.
+                while seq.next_element::<serde::de::IgnoredAny>()?.is_some() {
+                    h.total += 1;
+                }
+                Ok(h)
+            }
+        }
+        d.deserialize_seq(V)
+    }
 }
 
 /// A JSON batch decoded in one typed pass (the fast path for well-formed batches).
@@ -92,16 +131,54 @@ const MAX_LISTED_ERRORS: usize = 10_000;
 /// A measurement of an upload with where it came from (batch index or file row).
 type Parsed = Vec<(Origin, NewMeasurement)>;
 
+/// The errors of one upload: the first [`MAX_LISTED_ERRORS`] are kept, every one is
+/// counted. Counting is free, so the answer always states the full count; keeping only the
+/// listed ones bounds the memory of a rejected upload (a 32 MiB CSV of bad rows held
+/// 16.7 M errors, 2.4 GB, before this).
+#[derive(Debug, Default)]
+struct Errors {
+    listed: Vec<FieldError>,
+    total: usize,
+}
+
+impl Errors {
+    fn push(&mut self, e: FieldError) {
+        self.total += 1;
+        if self.listed.len() < MAX_LISTED_ERRORS {
+            self.listed.push(e);
+        }
+    }
+
+    fn extend(&mut self, errors: impl IntoIterator<Item = FieldError>) {
+        for e in errors {
+            self.push(e);
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.total == 0
+    }
+
+    /// The 422 answer: the full count in the detail, at most [`MAX_LISTED_ERRORS`] listed.
+    fn into_error(self, what: &str) -> AppError {
+        let n = self.total;
+        let detail = if n > self.listed.len() {
+            format!(
+                "{n} error(s) in the {what}; nothing was stored (the first {} are listed)",
+                self.listed.len()
+            )
+        } else {
+            format!("{n} error(s) in the {what}; nothing was stored")
+        };
+        AppError::unprocessable(detail, self.listed)
+    }
+}
+
 /// The 422 answer for a batch with `errors`, listing at most [`MAX_LISTED_ERRORS`] of them.
-fn invalid_batch(what: &str, mut errors: Vec<FieldError>) -> AppError {
-    let n = errors.len();
-    let detail = if n > MAX_LISTED_ERRORS {
-        errors.truncate(MAX_LISTED_ERRORS);
-        format!("{n} error(s) in the {what}; nothing was stored (the first {MAX_LISTED_ERRORS} are listed)")
-    } else {
-        format!("{n} error(s) in the {what}; nothing was stored")
-    };
-    AppError::unprocessable(detail, errors)
+fn invalid_batch(what: &str, errors: Vec<FieldError>) -> AppError {
+    let mut e = Errors::default();
+    e.extend(errors);
+    e.into_error(what)
 }
 
 /// Where an item came from, for error messages.
@@ -144,7 +221,7 @@ fn validate(
     if let Err(e) = check_id(&meta.measurement_id) {
         errors.push(origin.error(Some("measurement_id"), e));
     }
-    if let Err(e) = check_label(&meta.weld_id, 128) {
+    if let Err(e) = check_weld_id(&meta.weld_id) {
         errors.push(origin.error(Some("weld_id"), e));
     }
     let measured_at = match parse_time(&meta.measured_at) {
@@ -241,7 +318,7 @@ fn parse_json_batch(
     if let Ok(typed) = serde_json::from_slice::<TypedBatchIn>(body) {
         check_batch_size(typed.measurements.len(), max_items)?;
         let mut out = Vec::with_capacity(typed.measurements.len());
-        let mut errors = Vec::new();
+        let mut errors = Errors::default();
         for (i, m) in typed.measurements.into_iter().enumerate() {
             match validate_item(section_id, m, i, smoothing) {
                 Ok(n) => out.push((Origin::Index(i), n)),
@@ -251,10 +328,35 @@ fn parse_json_batch(
         return if errors.is_empty() {
             Ok(out)
         } else {
-            Err(invalid_batch("batch", errors))
+            Err(errors.into_error("batch"))
         };
     }
-    let batch: BatchIn = serde_json::from_slice(body).map_err(|e| {
+    // Item by item, streamed: each item is borrowed from the body as raw text and decoded
+    // on its own, so a bad item is reported and the next one still decoded, and nothing of
+    // the body is held twice (a `serde_json::Value` tree costs 15–20 times its text).
+    let mut sink = ItemSink {
+        section_id,
+        max_items,
+        smoothing,
+        out: Vec::new(),
+        errors: Errors::default(),
+        items: 0,
+        too_many: false,
+        malformed: None,
+    };
+    let mut de = serde_json::Deserializer::from_slice(body);
+    let decoded = serde::de::DeserializeSeed::deserialize(BatchSeed(&mut sink), &mut de)
+        .and_then(|()| de.end());
+    if sink.too_many {
+        return Err(AppError::invalid_field(
+            "measurements",
+            format!("more than {max_items} measurements; at most {max_items} per batch"),
+        ));
+    }
+    if let Some(m) = sink.malformed {
+        return Err(AppError::bad_request(format!("malformed JSON: {m}")));
+    }
+    decoded.map_err(|e| {
         if e.is_data() {
             AppError::unprocessable(
                 format!("the body must be {{\"measurements\": [...]}}: {e}"),
@@ -264,26 +366,162 @@ fn parse_json_batch(
             AppError::bad_request(format!("malformed JSON: {e}"))
         }
     })?;
-    check_batch_size(batch.measurements.len(), max_items)?;
-    let mut out = Vec::with_capacity(batch.measurements.len());
-    let mut errors = Vec::new();
-    for (i, v) in batch.measurements.into_iter().enumerate() {
-        let m: MeasurementIn = match serde_json::from_value(v) {
-            Ok(m) => m,
-            Err(e) => {
-                errors.push(FieldError::index(i, None, e.to_string()));
-                continue;
+    check_batch_size(sink.items, max_items)?;
+    if sink.errors.is_empty() {
+        Ok(sink.out)
+    } else {
+        Err(sink.errors.into_error("batch"))
+    }
+}
+
+/// Where the streamed items of a JSON batch go: validated measurements and bounded errors.
+struct ItemSink<'a> {
+    section_id: &'a str,
+    max_items: usize,
+    smoothing: usize,
+    out: Parsed,
+    errors: Errors,
+    /// Items seen so far (the index of the next one).
+    items: usize,
+    /// Set when the batch has more than `max_items` items (decoding stops there).
+    too_many: bool,
+    /// Set when an item is not even well-formed JSON (a number beyond f64, say): the whole
+    /// body is then malformed (400), as when it is decoded in one piece.
+    malformed: Option<String>,
+}
+
+impl ItemSink<'_> {
+    /// Decodes and validates one item given as raw JSON text; false when the item is
+    /// malformed JSON (see [`ItemSink::malformed`]).
+    fn take(&mut self, raw: &serde_json::value::RawValue) -> bool {
+        let i = self.items;
+        self.items += 1;
+        match serde_json::from_str::<MeasurementIn>(raw.get()) {
+            Ok(m) => match validate_item(self.section_id, m, i, self.smoothing) {
+                Ok(n) => self.out.push((Origin::Index(i), n)),
+                Err(e) => self.errors.extend(e),
+            },
+            Err(e) if e.is_data() && !nested_deeper_than(raw.get(), JSON_DEPTH_LIMIT) => {
+                self.errors.push(FieldError::index(i, None, e.to_string()))
             }
-        };
-        match validate_item(section_id, m, i, smoothing) {
-            Ok(n) => out.push((Origin::Index(i), n)),
-            Err(e) => errors.extend(e),
+            Err(e) if e.is_data() => {
+                self.malformed = Some(format!(
+                    "measurements[{i}]: nested deeper than {JSON_DEPTH_LIMIT} levels"
+                ));
+                return false;
+            }
+            Err(e) => {
+                self.malformed = Some(format!("measurements[{i}]: {e}"));
+                return false;
+            }
+        }
+        true
+    }
+}
+
+/// serde_json's nesting limit: a body nested deeper is malformed (400), however it is decoded.
+const JSON_DEPTH_LIMIT: usize = 128;
+
+/// Whether the JSON text `raw` nests arrays and objects deeper than `limit`. A raw item is
+/// only scanned, not parsed, so serde_json's own limit does not see it.
+fn nested_deeper_than(raw: &str, limit: usize) -> bool {
+    let (mut depth, mut in_string, mut escaped) = (0usize, false, false);
+    for b in raw.bytes() {
+        if in_string {
+            match b {
+                _ if escaped => escaped = false,
+                b'\\' => escaped = true,
+                b'"' => in_string = false,
+                _ => {}
+            }
+            continue;
+        }
+        match b {
+            b'"' => in_string = true,
+            b'[' | b'{' => {
+                depth += 1;
+                if depth > limit {
+                    return true;
+                }
+            }
+            b']' | b'}' => depth = depth.saturating_sub(1),
+            _ => {}
         }
     }
-    if errors.is_empty() {
-        Ok(out)
-    } else {
-        Err(invalid_batch("batch", errors))
+    false
+}
+
+/// Decodes `{"measurements": [...]}` into an [`ItemSink`], item by item.
+struct BatchSeed<'s, 'a>(&'s mut ItemSink<'a>);
+
+impl<'de> serde::de::DeserializeSeed<'de> for BatchSeed<'_, '_> {
+    type Value = ();
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        d.deserialize_struct("BatchIn", &["measurements"], self)
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for BatchSeed<'_, '_> {
+    type Value = ();
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("an object {\"measurements\": [...]}")
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<(), A::Error> {
+        use serde::de::Error as _;
+        let mut seen = false;
+        while let Some(key) = map.next_key::<std::borrow::Cow<'de, str>>()? {
+            if key != "measurements" {
+                return Err(A::Error::unknown_field(&key, &["measurements"]));
+            }
+            if seen {
+                return Err(A::Error::duplicate_field("measurements"));
+            }
+            seen = true;
+            map.next_value_seed(ItemsSeed(&mut *self.0))?;
+        }
+        if !seen {
+            return Err(A::Error::missing_field("measurements"));
+        }
+        Ok(())
+    }
+    /// The sequence form of a struct (`[[...]]`), as serde's derive accepts it.
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<(), A::Error> {
+        match seq.next_element_seed(ItemsSeed(&mut *self.0))? {
+            Some(()) => Ok(()),
+            None => Err(serde::de::Error::invalid_length(
+                0,
+                &"a batch of measurements",
+            )),
+        }
+    }
+}
+
+/// Decodes the `measurements` array into an [`ItemSink`], stopping past `max_items`.
+struct ItemsSeed<'s, 'a>(&'s mut ItemSink<'a>);
+
+impl<'de> serde::de::DeserializeSeed<'de> for ItemsSeed<'_, '_> {
+    type Value = ();
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        d.deserialize_seq(self)
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for ItemsSeed<'_, '_> {
+    type Value = ();
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("an array of measurements")
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<(), A::Error> {
+        while let Some(raw) = seq.next_element::<&'de serde_json::value::RawValue>()? {
+            if self.0.items >= self.0.max_items {
+                self.0.too_many = true;
+                return Err(serde::de::Error::custom("too many measurements"));
+            }
+            if !self.0.take(raw) {
+                return Err(serde::de::Error::custom("malformed item"));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -296,7 +534,20 @@ fn validate_item(
     if let Some(x0) = m.x0_mm {
         check_range(x0, -1e6, 1e6).map_err(|e| vec![FieldError::index(i, Some("x0_mm"), e)])?;
     }
-    let profile = Profile::from_heights(m.sample_interval_mm, m.heights_mm).map(|mut p| {
+    // Too many heights is reported like any other profile error, beside the metadata's.
+    let profile = if m.heights_mm.total > geometry::MAX_SAMPLES {
+        Err(ProfileError {
+            row: None,
+            reason: format!(
+                "{} samples; at most {} are accepted",
+                m.heights_mm.total,
+                geometry::MAX_SAMPLES
+            ),
+        })
+    } else {
+        Profile::from_heights(m.sample_interval_mm, m.heights_mm.values)
+    }
+    .map(|mut p| {
         if let Some(x0) = m.x0_mm {
             p.x0_mm = x0;
         }
@@ -347,26 +598,49 @@ struct CsvGroup {
     rows: Vec<usize>,
 }
 
+/// A record that is only whitespace: skipped like a blank line.
+fn is_blank(rec: &csv::StringRecord) -> bool {
+    rec.iter().all(|f| f.trim().is_empty()) && rec.len() <= 1
+}
+
 fn parse_csv_batch(
     section_id: &str,
     text: &str,
     max_items: usize,
     smoothing: usize,
 ) -> Result<Parsed, AppError> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.trim_end_matches('\r')))
-        .filter(|(_, l)| !l.trim().is_empty());
-    let Some((hrow, header)) = lines.next() else {
-        return Err(AppError::unprocessable(
-            "the CSV is empty",
-            vec![FieldError::row(1, "no header")],
-        ));
+    // RFC 4180 through the csv crate: quoted fields may hold commas, quotes and line breaks,
+    // so a weld id exported by `/api/v1/export/welds.csv` imports again unchanged. One record
+    // buffer is reused: memory grows with the kept samples, never with the rows read.
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let mut rec = csv::StringRecord::new();
+    let read = |reader: &mut csv::Reader<&[u8]>, rec: &mut csv::StringRecord| {
+        reader.read_record(rec).map_err(|e| {
+            let row = e.position().map_or(0, |p| p.line() as usize);
+            AppError::unprocessable(
+                "the CSV cannot be read; nothing was stored",
+                vec![FieldError::row(row, e.to_string())],
+            )
+        })
     };
-    let cols: Vec<String> = header
-        .split(',')
-        .map(|c| c.trim().trim_start_matches('\u{feff}').to_ascii_lowercase())
+    let hrow = loop {
+        if !read(&mut reader, &mut rec)? {
+            return Err(AppError::unprocessable(
+                "the CSV is empty",
+                vec![FieldError::row(1, "no header")],
+            ));
+        }
+        if !is_blank(&rec) {
+            break crate::geometry::csv_record_line(text, &rec, 1);
+        }
+    };
+    let cols: Vec<String> = rec
+        .iter()
+        .map(|c| c.trim_start_matches('\u{feff}').trim().to_ascii_lowercase())
         .collect();
     let mut idx = [0usize; 7];
     for (k, name) in CSV_COLUMNS.iter().enumerate() {
@@ -379,24 +653,27 @@ fn parse_csv_batch(
     }
     let mut groups: Vec<CsvGroup> = Vec::new();
     let mut by_id: HashMap<String, usize> = HashMap::new();
-    let mut errors = Vec::new();
-    for (row, line) in lines {
-        let f: Vec<&str> = line
-            .split(',')
-            .map(|s| s.trim().trim_matches('"'))
-            .collect();
-        if f.len() != cols.len() {
+    let mut errors = Errors::default();
+    let mut last_row = hrow;
+    while read(&mut reader, &mut rec)? {
+        if is_blank(&rec) {
+            continue;
+        }
+        let row = crate::geometry::csv_record_line(text, &rec, last_row + 1);
+        last_row = row;
+        if rec.len() != cols.len() {
             errors.push(FieldError::row(
                 row,
-                format!("{} fields, the header has {}", f.len(), cols.len()),
+                format!("{} fields, the header has {}", rec.len(), cols.len()),
             ));
             continue;
         }
+        let f = |k: usize| rec.get(idx[k]).unwrap_or_default();
         let num = |k: usize, name: &str| -> Result<f64, FieldError> {
-            f[idx[k]].parse::<f64>().map_err(|_| FieldError {
+            f(k).parse::<f64>().map_err(|_| FieldError {
                 row: Some(row),
                 field: Some(name.into()),
-                reason: format!("'{}' is not a number", clip(f[idx[k]])),
+                reason: format!("'{}' is not a number", clip(f(k))),
                 ..FieldError::default()
             })
         };
@@ -408,7 +685,7 @@ fn parse_csv_batch(
                 continue;
             }
         };
-        let position_km = match f[idx[3]] {
+        let position_km = match f(3) {
             "" => None,
             _ => match num(3, "position_km") {
                 Ok(v) => Some(v),
@@ -418,14 +695,9 @@ fn parse_csv_batch(
                 }
             },
         };
-        let meta = Meta {
-            measurement_id: f[idx[0]].to_string(),
-            weld_id: f[idx[1]].to_string(),
-            measured_at: f[idx[2]].to_string(),
-            position_km,
-            rail_side: Some(f[idx[4]].to_string()).filter(|s| !s.is_empty()),
-        };
-        let gi = match by_id.get(&meta.measurement_id) {
+        let (measurement_id, weld_id, measured_at) = (f(0), f(1), f(2));
+        let rail_side = Some(f(4)).filter(|s| !s.is_empty());
+        let gi = match by_id.get(measurement_id) {
             Some(&g) => g,
             None => {
                 if groups.len() >= max_items {
@@ -434,9 +706,15 @@ fn parse_csv_batch(
                         format!("more than {max_items} measurements in one batch"),
                     ));
                 }
-                by_id.insert(meta.measurement_id.clone(), groups.len());
+                by_id.insert(measurement_id.to_string(), groups.len());
                 groups.push(CsvGroup {
-                    meta: meta.clone(),
+                    meta: Meta {
+                        measurement_id: measurement_id.to_string(),
+                        weld_id: weld_id.to_string(),
+                        measured_at: measured_at.to_string(),
+                        position_km,
+                        rail_side: rail_side.map(str::to_string),
+                    },
                     first_row: row,
                     x: Vec::new(),
                     z: Vec::new(),
@@ -447,10 +725,10 @@ fn parse_csv_batch(
         };
         let g = &mut groups[gi];
         let m = &g.meta;
-        if m.weld_id != meta.weld_id
-            || m.measured_at != meta.measured_at
-            || m.rail_side != meta.rail_side
-            || m.position_km.map(f64::to_bits) != meta.position_km.map(f64::to_bits)
+        if m.weld_id != weld_id
+            || m.measured_at != measured_at
+            || m.rail_side.as_deref() != rail_side
+            || m.position_km.map(f64::to_bits) != position_km.map(f64::to_bits)
         {
             errors.push(FieldError::row(
                 row,
@@ -485,7 +763,7 @@ fn parse_csv_batch(
     for g in groups {
         let profile = Profile::from_xz_rows(&g.x, &g.z, &g.rows).map_err(|e| ProfileError {
             row: e.row.or(Some(g.first_row)),
-            reason: format!("measurement {}: {}", g.meta.measurement_id, e.reason),
+            reason: format!("measurement {}: {}", clip(&g.meta.measurement_id), e.reason),
         });
         let origin = Origin::Row(g.first_row);
         match validate(section_id, g.meta, profile, origin, smoothing) {
@@ -496,7 +774,7 @@ fn parse_csv_batch(
     if errors.is_empty() {
         Ok(out)
     } else {
-        Err(invalid_batch("CSV", errors))
+        Err(errors.into_error("CSV"))
     }
 }
 
@@ -746,6 +1024,16 @@ pub async fn get_one(
     }))
 }
 
+/// Points of a history when the query names none.
+const DEFAULT_HISTORY_POINTS: usize = 1000;
+
+/// Most `points × samples` of one history request: the default 1 000 points of the longest
+/// accepted profile (5 m at 0.5 mm, 10 001 samples). The superposition costs one kernel
+/// evaluation per point and earlier sample, about 7 ns each on the 2-core reference
+/// machine, so this caps a history at ≈ 75 ms of one core; before the cap, 20 000 points of
+/// that profile took 1.5–2.3 s, and a dozen such requests starved uploads' computations.
+pub const MAX_HISTORY_WORK: usize = 10_001_000;
+
 /// Query of the history endpoint.
 #[derive(Debug, Deserialize)]
 // A misspelt filter or parameter must not be silently ignored.
@@ -793,10 +1081,13 @@ pub async fn history(
     let direction = match q.direction.as_deref() {
         None => Direction::Forward,
         Some(d) => parse_direction(d).ok_or_else(|| {
-            AppError::invalid_field("direction", format!("'{d}' is not 'forward' or 'reverse'"))
+            AppError::invalid_field(
+                "direction",
+                format!("'{}' is not 'forward' or 'reverse'", clip(d)),
+            )
         })?,
     };
-    let points = q.points.unwrap_or(1000);
+    let points = q.points.unwrap_or(DEFAULT_HISTORY_POINTS);
     if !(2..=20_000).contains(&points) {
         return Err(AppError::invalid_field(
             "points",
@@ -811,9 +1102,21 @@ pub async fn history(
                 clip(&measurement_id)
             ))
         })?;
+    let samples = input.heights_mm.len().max(1);
+    if points.saturating_mul(samples) > MAX_HISTORY_WORK {
+        return Err(AppError::invalid_field(
+            "points",
+            format!(
+                "{points} points × {samples} samples is over the limit of {MAX_HISTORY_WORK} \
+                 (the cost of a history grows with both); ask for at most {} points for this measurement",
+                (MAX_HISTORY_WORK / samples).max(2)
+            ),
+        ));
+    }
+    // A read: on the read pool, so histories never queue ahead of uploads' computations.
     let out = state
         .compute
-        .run(move |c| {
+        .run_read(move |c| {
             let profile = Profile {
                 x0_mm: input.x0_mm,
                 dx_mm: input.sample_interval_mm,
@@ -845,4 +1148,112 @@ pub async fn history(
         .map_err(|e| AppError::internal(e.to_string()))?
         .map_err(|e| AppError::unprocessable(format!("history: {e}"), vec![]))?;
     Ok(Json(out))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_history_fits_the_cap_for_every_accepted_profile() {
+        let longest = (geometry::MAX_LENGTH_MM / geometry::MIN_INTERVAL_MM) as usize + 1;
+        assert_eq!(DEFAULT_HISTORY_POINTS * longest, MAX_HISTORY_WORK);
+    }
+
+    #[test]
+    fn errors_are_counted_beyond_the_listed_ones() {
+        let mut e = Errors::default();
+        for i in 0..(MAX_LISTED_ERRORS + 5) {
+            e.push(FieldError::row(i + 2, "bad"));
+        }
+        assert_eq!(
+            (e.listed.len(), e.total),
+            (MAX_LISTED_ERRORS, MAX_LISTED_ERRORS + 5)
+        );
+        match e.into_error("CSV") {
+            AppError::Unprocessable(d, list) => {
+                assert!(d.starts_with("10005 error(s)"), "{d}");
+                assert_eq!(list.len(), MAX_LISTED_ERRORS);
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn json_items_are_streamed_and_bounded() {
+        // A bad item among good ones: every bad one named, the good ones still decoded.
+        let good = |id: &str| {
+            format!(
+                r#"{{"measurement_id":"{id}","weld_id":"w","measured_at":"2026-01-01T00:00:00Z","sample_interval_mm":5,"heights_mm":[{}]}}"#,
+                ["0.0"; 20].join(",")
+            )
+        };
+        let body = format!(
+            r#"{{"measurements":[{},{{"colour":1}},{},[1]]}}"#,
+            good("a"),
+            good("b")
+        );
+        let e = parse_json_batch("S", body.as_bytes(), 10, 5).unwrap_err();
+        match e {
+            AppError::Unprocessable(d, list) => {
+                assert!(d.starts_with("2 error(s)"), "{d}");
+                let idx: Vec<_> = list.iter().filter_map(|e| e.index).collect();
+                assert_eq!(idx, vec![1, 3]);
+            }
+            other => panic!("{other:?}"),
+        }
+        // More items than allowed: stops there.
+        let many = format!(r#"{{"measurements":[{}]}}"#, ["{}"; 12].join(","));
+        match parse_json_batch("S", many.as_bytes(), 10, 5).unwrap_err() {
+            AppError::Unprocessable(d, _) => assert!(d.contains("more than 10"), "{d}"),
+            other => panic!("{other:?}"),
+        }
+        // Millions of heights are counted, not kept.
+        let huge = format!(
+            r#"{{"measurements":[{{"measurement_id":"h","weld_id":"w","measured_at":"2026-01-01T00:00:00Z","sample_interval_mm":5,"heights_mm":[{}]}}]}}"#,
+            vec!["0"; 100_000].join(",")
+        );
+        match parse_json_batch("S", huge.as_bytes(), 10, 5).unwrap_err() {
+            AppError::Unprocessable(_, list) => {
+                assert_eq!(list[0].field.as_deref(), Some("heights_mm"));
+                assert!(
+                    list[0].reason.starts_with("100000 samples"),
+                    "{:?}",
+                    list[0]
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+        // Syntax errors stay 400, a wrong shape 422.
+        assert!(matches!(
+            parse_json_batch("S", b"{\"measurements\":[{}", 10, 5),
+            Err(AppError::BadRequest(..))
+        ));
+        assert!(matches!(
+            parse_json_batch("S", b"{\"measurements\":5}", 10, 5),
+            Err(AppError::Unprocessable(..))
+        ));
+    }
+
+    #[test]
+    fn csv_reads_quoted_fields_and_names_rows() {
+        let mut text =
+            String::from("measurement_id,weld_id,measured_at,position_km,rail_side,x_mm,z_mm\r\n");
+        for i in 0..20 {
+            text.push_str(&format!(
+                "m1,\"W 1,\"\"north\"\"\",2026-01-01T00:00:00Z,,left,{},0.0\r\n\r\n",
+                5 * i
+            ));
+        }
+        let parsed = parse_csv_batch("S", &text, 10, 5).unwrap();
+        assert_eq!(parsed.len(), 1);
+        assert_eq!(parsed[0].1.weld_id, "W 1,\"north\"");
+        assert_eq!(parsed[0].1.heights_mm.len(), 20);
+        // Rows keep their line numbers across blank lines.
+        let bad = text.replacen(",10,0.0", ",10,oops", 1);
+        match parse_csv_batch("S", &bad, 10, 5).unwrap_err() {
+            AppError::Unprocessable(_, list) => assert_eq!(list[0].row, Some(6)),
+            other => panic!("{other:?}"),
+        }
+    }
 }

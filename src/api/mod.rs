@@ -9,6 +9,7 @@ mod jobs;
 mod measurements;
 pub mod metrics;
 mod sections;
+pub mod server;
 pub mod statistics;
 mod tokens;
 mod validate;
@@ -34,6 +35,8 @@ use tokio::sync::{Notify, Semaphore};
 pub const DEFAULT_SPEEDS_KMH: [f64; 5] = [40.0, 80.0, 140.0, 200.0, 300.0];
 /// Default request body limit: 32 MiB.
 pub const DEFAULT_BODY_LIMIT_BYTES: usize = 32 * 1024 * 1024;
+/// Default bound of the caches (`--cache-mb`), MiB.
+pub const DEFAULT_CACHE_MB: u64 = 256;
 
 /// Configuration of the service (from `weldforce serve` flags and environment).
 #[derive(Debug, Clone)]
@@ -60,6 +63,12 @@ pub struct ServiceConfig {
     pub max_attempts: u32,
     /// Tasks one worker claims at a time.
     pub claim_batch: usize,
+    /// Bound of the caches in MiB (engine kernels and engines 7/8, statistics answers 1/8).
+    pub cache_mb: u64,
+    /// Threads for the CPU work of reads (history, statistics, dashboard), apart from `workers`.
+    pub read_threads: usize,
+    /// Timeouts and caps of the HTTP edge (connections, uploads in flight).
+    pub edge: server::EdgeLimits,
 }
 
 impl Default for ServiceConfig {
@@ -78,6 +87,9 @@ impl Default for ServiceConfig {
             lease_secs: 30,
             max_attempts: 3,
             claim_batch: 64,
+            cache_mb: DEFAULT_CACHE_MB,
+            read_threads: crate::jobs::default_read_threads(),
+            edge: server::EdgeLimits::default(),
         }
     }
 }
@@ -119,21 +131,47 @@ pub struct AppState {
     /// Uploads parsed at once (one per compute thread): parsing is CPU work off the async
     /// threads, and this bounds it (and the memory of parsed batches) under many uploads.
     pub parse_permits: Arc<Semaphore>,
+    /// Uploads in flight at once (`edge.max_uploads`); beyond, 503 before the body is read.
+    pub upload_permits: Arc<Semaphore>,
+    /// This process's exclusive hold of the database (taken by [`AppState::new`]; `None`
+    /// over a pool from [`AppState::with_pool`]). Released when the last clone is dropped.
+    pub db_lock: Option<Arc<crate::store::DbLock>>,
 }
 
 impl AppState {
     /// Opens (creating and migrating) the database and builds the state. Workers are not
     /// started: see [`crate::jobs::start_workers`].
     pub async fn new(config: ServiceConfig) -> Result<Self, crate::store::StoreError> {
+        // Only one process may serve a database: the lock is taken before anything is
+        // opened, and a second `serve` on the same file fails here with StoreError::Locked.
+        let lock = crate::store::DbLock::acquire(&config.database)?;
         // Readers and writers share the pool; writers serialise on BEGIN IMMEDIATE.
         let db = crate::store::open(&config.database, 8).await?;
-        Ok(Self::with_pool(db, config))
+        // Under the lock every task still `running` belongs to a dead process: compute it
+        // again now rather than after its lease.
+        let (requeued, failed) = crate::jobs::queue::recover(&db, config.max_attempts).await?;
+        if requeued + failed > 0 {
+            tracing::warn!(requeued, failed, "tasks of an earlier process recovered");
+        }
+        let mut state = Self::with_pool(db, config);
+        state.db_lock = Some(Arc::new(lock));
+        Ok(state)
     }
 
     /// Builds the state over an open, migrated pool.
     pub fn with_pool(db: SqlitePool, config: ServiceConfig) -> Self {
-        let compute = Arc::new(Compute::new(config.workers, config.analysis.clone()));
+        let cache_bytes = config.cache_mb.saturating_mul(1 << 20);
+        statistics::set_cache_bytes(cache_bytes / 8);
+        let compute = Arc::new(Compute::with_options(
+            crate::jobs::ComputeOptions {
+                threads: config.workers,
+                read_threads: config.read_threads,
+                cache_bytes: cache_bytes - cache_bytes / 8,
+            },
+            config.analysis.clone(),
+        ));
         let parse_permits = Arc::new(Semaphore::new(config.workers.max(1)));
+        let upload_permits = Arc::new(Semaphore::new(config.edge.max_uploads));
         Self {
             db,
             auth: AuthSettings {
@@ -144,6 +182,8 @@ impl AppState {
             metrics: Arc::new(Metrics::default()),
             queue_notify: Arc::new(Notify::new()),
             parse_permits,
+            upload_permits,
+            db_lock: None,
         }
     }
 }
@@ -196,7 +236,10 @@ pub fn router(state: AppState) -> Router {
         )
         .route(
             "/api/v1/sections/{section_id}/measurements",
-            post(measurements::ingest),
+            post(measurements::ingest).route_layer(axum::middleware::from_fn_with_state(
+                state.clone(),
+                server::upload_gate,
+            )),
         )
         .route("/api/v1/sections/{section_id}/welds", get(welds::list))
         .route(

@@ -4,6 +4,7 @@
 
 use super::validate::check_id;
 use super::{ApiPath, AppError, AppState, FieldError, RequireRead};
+use crate::model::CacheUsage;
 use crate::stats::forecast::{
     forecast, Dispersion, Forecast, ForecastInput, GammaSource, MIN_WELDS_FOR_NETWORK_GAMMA,
     PAPER_GAMMA, STATIC_WHEEL_LOAD_KN, TABLE2_SPEEDS_KMH,
@@ -16,9 +17,11 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::{Json, Router};
 use bytes::Bytes;
+use quick_cache::sync::Cache;
+use quick_cache::Weighter;
 use serde::Serialize;
-use std::collections::HashMap;
-use std::sync::{Mutex, OnceLock};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::OnceLock;
 
 /// Most section ids in one statistics request.
 const MAX_SECTIONS: usize = 200;
@@ -167,27 +170,62 @@ fn date_range(pairs: &Pairs) -> Result<(Option<String>, Option<String>), AppErro
 /// Header saying whether a statistics answer came from the cache (`hit`) or was computed.
 pub const CACHE_HEADER: &str = "x-statistics-cache";
 
-/// Most cached statistics answers (a few hundred kB each); the cache is emptied beyond it.
-const CACHE_LIMIT: usize = 32;
+/// Default byte bound of the cached statistics answers (a few hundred kB each); the service
+/// sets it from `--cache-mb` ([`set_cache_bytes`]).
+pub const DEFAULT_STATISTICS_CACHE_BYTES: u64 = 32 << 20;
+/// Most cached network γ values (one small entry per database file).
+const GAMMA_CACHE_ENTRIES: usize = 32;
 
 type CacheKey = (std::path::PathBuf, PopulationFilter);
+type CacheValue = (String, Bytes);
 
-/// Serialised answers by (database file, filter), each with the fingerprint it was computed
-/// at. Process-wide because `AppState` has no slot for it; the database path in the key keeps
-/// states of different databases (tests) apart.
-fn cache() -> &'static Mutex<HashMap<CacheKey, (String, Bytes)>> {
-    static CACHE: OnceLock<Mutex<HashMap<CacheKey, (String, Bytes)>>> = OnceLock::new();
-    CACHE.get_or_init(|| Mutex::new(HashMap::new()))
+/// Weighs an answer by the bytes of its body, fingerprint and key.
+#[derive(Clone, Copy)]
+struct AnswerWeighter;
+
+impl Weighter<CacheKey, CacheValue> for AnswerWeighter {
+    fn weight(&self, (path, f): &CacheKey, (fp, body): &CacheValue) -> u64 {
+        let key = path.as_os_str().len()
+            + f.section_ids.iter().map(|s| s.len() + 24).sum::<usize>()
+            + f.measured_from.as_ref().map_or(0, String::len)
+            + f.measured_to.as_ref().map_or(0, String::len);
+        (key + fp.len() + body.len() + 128) as u64
+    }
 }
 
-fn lock_cache() -> std::sync::MutexGuard<'static, HashMap<CacheKey, (String, Bytes)>> {
-    // A panic while holding the lock cannot leave the map inconsistent (single inserts).
-    cache().lock().unwrap_or_else(|p| p.into_inner())
+/// The configured bound (bytes), for [`statistics_cache_usage`].
+static CACHE_CAPACITY: AtomicU64 = AtomicU64::new(DEFAULT_STATISTICS_CACHE_BYTES);
+
+/// Serialised answers by (database file, filter), each with the fingerprint it was computed
+/// at, bounded in bytes (CLOCK-Pro eviction). Process-wide because `AppState` has no slot for
+/// it; the database path in the key keeps states of different databases (tests) apart.
+fn cache() -> &'static Cache<CacheKey, CacheValue, AnswerWeighter> {
+    static CACHE: OnceLock<Cache<CacheKey, CacheValue, AnswerWeighter>> = OnceLock::new();
+    // 32 estimated entries: one shard, so one answer may use (almost) the whole bound.
+    CACHE.get_or_init(|| {
+        Cache::with_weighter(32, CACHE_CAPACITY.load(Ordering::Relaxed), AnswerWeighter)
+    })
+}
+
+/// Sets the byte bound of the statistics answers cache (evicting down to it).
+pub fn set_cache_bytes(bytes: u64) {
+    CACHE_CAPACITY.store(bytes, Ordering::Relaxed);
+    cache().set_capacity(bytes);
+}
+
+/// Entries, bytes and bound of the statistics answers cache now.
+pub fn statistics_cache_usage() -> CacheUsage {
+    let c = cache();
+    CacheUsage {
+        entries: c.len() as u64,
+        bytes: c.weight(),
+        capacity_bytes: CACHE_CAPACITY.load(Ordering::Relaxed),
+    }
 }
 
 /// Empties the statistics cache (benchmarks measure the uncached path with it).
 pub fn clear_statistics_cache() {
-    lock_cache().clear();
+    cache().clear();
 }
 
 fn json_response(body: Bytes, cache_state: &'static str) -> Response {
@@ -214,9 +252,10 @@ pub async fn compute_statistics(
 ) -> Result<StatisticsResponse, AppError> {
     let pop = population::load_compact(&state.db, filter).await?;
     let input = pop.input;
+    // CPU work of a read: on the read pool, never in the way of computations.
     let statistics = state
         .compute
-        .run(move |_| population_statistics(&input, StatsOptions::default()))
+        .run_read(move |_| population_statistics(&input, StatsOptions::default()))
         .await
         .map_err(|e| AppError::internal(format!("statistics: {e}")))?;
     Ok(StatisticsResponse {
@@ -242,9 +281,9 @@ async fn answer(state: &AppState, filter: PopulationFilter) -> Result<Response, 
     // (recomputed next time), never stale-served.
     let fp = population::fingerprint(&state.db, &filter).await?;
     let key = (state.config.database.clone(), filter);
-    if let Some((f, body)) = lock_cache().get(&key) {
-        if *f == fp {
-            return Ok(json_response(body.clone(), "hit"));
+    if let Some((f, body)) = cache().get(&key) {
+        if f == fp {
+            return Ok(json_response(body, "hit"));
         }
     }
     let resp = compute_statistics(state, &key.1).await?;
@@ -252,12 +291,7 @@ async fn answer(state: &AppState, filter: PopulationFilter) -> Result<Response, 
         serde_json::to_vec(&resp)
             .map_err(|e| AppError::internal(format!("statistics json: {e}")))?,
     );
-    let mut c = lock_cache();
-    if c.len() >= CACHE_LIMIT {
-        c.clear();
-    }
-    c.insert(key, (fp, body.clone()));
-    drop(c);
+    cache().insert(key, (fp, body.clone()));
     Ok(json_response(body, "miss"))
 }
 
@@ -319,26 +353,22 @@ pub async fn statistics(
     answer(&state, filter).await
 }
 
-type GammaCache = HashMap<std::path::PathBuf, (String, (usize, Option<f64>))>;
+type GammaCache = Cache<std::path::PathBuf, (String, (usize, Option<f64>))>;
 
 /// The network's pooled γ, cached per database file under the network's fingerprint (the
 /// network population is loaded for it).
 async fn cached_network_gamma(state: &AppState) -> Result<(usize, Option<f64>), AppError> {
-    static CACHE: OnceLock<Mutex<GammaCache>> = OnceLock::new();
-    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    static CACHE: OnceLock<GammaCache> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Cache::new(GAMMA_CACHE_ENTRIES));
     let fp = population::fingerprint(&state.db, &PopulationFilter::default()).await?;
     let key = state.config.database.clone();
-    if let Some((f, v)) = cache.lock().unwrap_or_else(|p| p.into_inner()).get(&key) {
-        if *f == fp {
-            return Ok(*v);
+    if let Some((f, v)) = cache.get(&key) {
+        if f == fp {
+            return Ok(v);
         }
     }
     let v = population::network_gamma(&state.db).await?;
-    let mut c = cache.lock().unwrap_or_else(|p| p.into_inner());
-    if c.len() >= CACHE_LIMIT {
-        c.clear();
-    }
-    c.insert(key, (fp, v));
+    cache.insert(key, (fp, v));
     Ok(v)
 }
 
@@ -426,15 +456,21 @@ pub async fn forecast_handler(
         gamma_source,
         density_points: 61,
     };
-    let f = forecast(&input).map_err(|e| {
-        AppError::unprocessable(
-            e.to_string(),
-            e.problems
-                .iter()
-                .map(|p| FieldError::field(p.field.clone(), p.reason.clone()))
-                .collect(),
-        )
-    })?;
+    // The density and the per-speed distributions are CPU work of a read: on the read pool.
+    let f = state
+        .compute
+        .run_read(move |_| forecast(&input))
+        .await
+        .map_err(|e| AppError::internal(format!("forecast: {e}")))?
+        .map_err(|e| {
+            AppError::unprocessable(
+                e.to_string(),
+                e.problems
+                    .iter()
+                    .map(|p| FieldError::field(p.field.clone(), p.reason.clone()))
+                    .collect(),
+            )
+        })?;
     Ok(Json(ForecastResponse {
         forecast: f,
         network_welds_with_results: network_welds,

@@ -5,11 +5,13 @@ use super::AppError;
 /// Longest accepted id (section, measurement, weld).
 pub const MAX_ID_LEN: usize = 128;
 
-/// An id usable in a URL path: 1–128 of `A-Z a-z 0-9 . _ : -`, starting alphanumeric.
+/// An id usable in a URL path: 1–128 of `A-Z a-z 0-9 . _ : -`, starting alphanumeric
+/// (so never `.` or `..`, a control or a bidi character).
 pub fn check_id(value: &str) -> Result<(), String> {
     if value.is_empty() || value.len() > MAX_ID_LEN {
         return Err(format!("must be 1–{MAX_ID_LEN} characters"));
     }
+    reject_unsafe(value)?;
     let ok_first = value
         .chars()
         .next()
@@ -27,16 +29,50 @@ pub fn check_id(value: &str) -> Result<(), String> {
     Ok(())
 }
 
-/// At most 60 characters of `value` for an error message, so an absurd input is not echoed whole.
-pub fn clip(value: &str) -> String {
-    const MAX: usize = 60;
-    match value.char_indices().nth(MAX) {
-        Some((at, _)) => format!("{}…", &value[..at]),
-        None => value.to_string(),
+/// A weld id: free text of 1–128 characters (a comma, quotes or spaces are fine, they
+/// round-trip through CSV), but never `.` or `..` (path segments), a control character or
+/// a bidirectional control (which would make it display as another id).
+pub fn check_weld_id(value: &str) -> Result<(), String> {
+    let n = value.chars().count();
+    if n == 0 || n > MAX_ID_LEN {
+        return Err(format!("must be 1–{MAX_ID_LEN} characters"));
     }
+    reject_unsafe(value)
 }
 
-/// A free-text label: 1–`max` characters, no control characters.
+/// Rejects `.`, `..`, control characters and bidirectional controls, naming which.
+fn reject_unsafe(value: &str) -> Result<(), String> {
+    if value == "." || value == ".." {
+        return Err(format!(
+            "'{value}' is not accepted as an id (it is a relative path segment)"
+        ));
+    }
+    if let Some(c) = value.chars().find(|c| c.is_control()) {
+        return Err(format!(
+            "must not contain control characters (U+{:04X})",
+            u32::from(c)
+        ));
+    }
+    if let Some(c) = value.chars().find(|&c| is_bidi_control(c)) {
+        return Err(format!(
+            "must not contain bidirectional control characters (U+{:04X})",
+            u32::from(c)
+        ));
+    }
+    Ok(())
+}
+
+/// The Unicode bidirectional formatting characters (embeddings, overrides, isolates and
+/// marks: U+202A–U+202E, U+2066–U+2069, U+200E, U+200F, U+061C): text holding them can
+/// render as different text ("Trojan Source"), so no id or label may carry them.
+pub fn is_bidi_control(c: char) -> bool {
+    matches!(c, '\u{202A}'..='\u{202E}' | '\u{2066}'..='\u{2069}' | '\u{200E}' | '\u{200F}' | '\u{061C}')
+}
+
+/// At most 100 characters of `value` for an error message (see [`super::error::clip`]).
+pub use super::error::clip;
+
+/// A free-text label: 1–`max` characters, no control or bidirectional control characters.
 pub fn check_label(value: &str, max: usize) -> Result<(), String> {
     let n = value.chars().count();
     if n == 0 || n > max {
@@ -44,6 +80,9 @@ pub fn check_label(value: &str, max: usize) -> Result<(), String> {
     }
     if value.chars().any(char::is_control) {
         return Err("must not contain control characters".into());
+    }
+    if value.chars().any(is_bidi_control) {
+        return Err("must not contain bidirectional control characters".into());
     }
     Ok(())
 }
@@ -104,7 +143,26 @@ mod tests {
         assert!(check_id("a/b").is_err());
         assert!(check_id(&"a".repeat(129)).is_err());
         assert_eq!(clip("abc"), "abc");
-        assert_eq!(clip(&"é".repeat(100)).chars().count(), 61);
+        assert!(clip(&"é".repeat(300)).ends_with("… (300 characters)"));
+        for bad in [".", "..", "a\u{202E}b", "a\nb"] {
+            assert!(check_id(bad).is_err(), "{bad:?}");
+            assert!(check_weld_id(bad).is_err(), "{bad:?}");
+        }
+        assert!(check_weld_id("W 1,\"north\"").is_ok());
+        assert!(
+            check_weld_id("...").is_ok(),
+            "only the path segments are refused"
+        );
+        assert!(check_weld_id(&"w".repeat(129)).is_err());
+        for c in [
+            '\u{202A}', '\u{202E}', '\u{2066}', '\u{2069}', '\u{200E}', '\u{200F}', '\u{061C}',
+        ] {
+            assert!(check_weld_id(&format!("w{c}"))
+                .unwrap_err()
+                .contains("bidirectional"));
+            assert!(check_label(&format!("w{c}"), 10).is_err());
+        }
+        assert!(check_weld_id(".").unwrap_err().contains("'.'"));
         assert_eq!(decode_cursor(Some(&encode_cursor(300))).unwrap(), 300);
         assert!(decode_cursor(Some("zz")).is_err());
         assert_eq!(decode_cursor(None).unwrap(), 0);

@@ -6,7 +6,7 @@
 //! dashboard is already up. The command prints a one-time sign-in link that opens the
 //! dashboard directly, the plain dashboard URL and a read token.
 
-use super::serve::{init_logging, shutdown_signal};
+use super::serve::{bind, init_logging, serve_until_signal};
 use super::CliError;
 use crate::api::{self, AppState, ServiceConfig};
 use crate::store::tokens::{self, Scope};
@@ -183,12 +183,58 @@ async fn report_progress(state: AppState) {
     }
 }
 
+/// Removes a database file and its WAL companions (errors ignored: they may not exist).
+fn remove_database(path: &Path) {
+    for suffix in ["", "-wal", "-shm"] {
+        let mut p = path.to_path_buf().into_os_string();
+        p.push(suffix);
+        let _ = std::fs::remove_file(PathBuf::from(p));
+    }
+}
+
+/// The demo: bind, then create, seed and serve; a database the demo chose is removed at the end.
 async fn demo(args: DemoArgs, config: ServiceConfig) -> Result<(), CliError> {
-    let listen = config.listen;
+    // Bind before anything is created: a taken port fails with nothing left behind.
+    let listener = bind(config.listen).await?;
+    let addr = link_addr(listener.local_addr().unwrap_or(config.listen));
+    let db_path = config.database.clone();
+    let owned_db = args.database.is_none();
+    let result = seed_and_serve(&args, config, listener, addr).await;
+    if owned_db {
+        // A database the demo chose itself is not kept (pass --database to keep one), and
+        // one left by a failed start would only fill the temporary directory.
+        remove_database(&db_path);
+        if result.is_ok() {
+            eprintln!("removed the demo database {}", db_path.display());
+        }
+    }
+    result
+}
+
+/// Creates and seeds the database, then serves on `listener` until SIGINT/SIGTERM.
+async fn seed_and_serve(
+    args: &DemoArgs,
+    config: ServiceConfig,
+    listener: tokio::net::TcpListener,
+    addr: SocketAddr,
+) -> Result<(), CliError> {
     let db_path = config.database.clone();
     let state = AppState::new(config)
         .await
         .map_err(|e| CliError::Runtime(format!("cannot create the database: {e}")))?;
+    let served = run_demo(args, &state, listener, addr, &db_path).await;
+    state.db.close().await;
+    served
+}
+
+/// Seeds the open database, starts the workers and serves until SIGINT/SIGTERM.
+async fn run_demo(
+    args: &DemoArgs,
+    state: &AppState,
+    listener: tokio::net::TcpListener,
+    addr: SocketAddr,
+    db_path: &Path,
+) -> Result<(), CliError> {
     let (admin, _) = tokens::create(&state.db, Scope::Admin, "demo seeding")
         .await
         .map_err(|e| CliError::Runtime(format!("cannot create a token: {e}")))?;
@@ -201,13 +247,8 @@ async fn demo(args: DemoArgs, config: ServiceConfig) -> Result<(), CliError> {
         welds_per_section: args.welds_per_section,
         ..NetworkConfig::default()
     };
-    // Bind first: a taken port should fail before the seeding work.
-    let listener = tokio::net::TcpListener::bind(listen)
-        .await
-        .map_err(|e| CliError::Runtime(format!("cannot listen on {listen}: {e}")))?;
-    let addr = link_addr(listener.local_addr().unwrap_or(listen));
     let (n_sections, n_meas) = seed(&app, &admin, &net_cfg).await?;
-    let workers = crate::jobs::start_workers(&state);
+    let workers = crate::jobs::start_workers(state);
     let link = crate::dashboard::one_time_link(&read, LINK_TTL);
     println!(
         "weldforce demo: {n_sections} track sections, {} welds, {n_meas} measurements seeded into {}",
@@ -221,22 +262,10 @@ async fn demo(args: DemoArgs, config: ServiceConfig) -> Result<(), CliError> {
         "forces are computed in the background; pages fill in as results arrive. Ctrl-C stops."
     );
     let progress = tokio::spawn(report_progress(state.clone()));
-    let served = axum::serve(listener, app)
-        .with_graceful_shutdown(shutdown_signal())
-        .await;
+    // The same edge (timeouts and caps) and the same graceful stop as `serve`.
+    serve_until_signal(listener, app, state, workers).await;
     progress.abort();
-    workers.shutdown(Duration::from_secs(30)).await;
-    state.db.close().await;
-    if args.database.is_none() {
-        // A database the demo chose itself is not kept (pass --database to keep one).
-        for suffix in ["", "-wal", "-shm"] {
-            let mut p = db_path.clone().into_os_string();
-            p.push(suffix);
-            let _ = std::fs::remove_file(PathBuf::from(p));
-        }
-        eprintln!("removed the demo database {}", db_path.display());
-    }
-    served.map_err(|e| CliError::Runtime(format!("server error: {e}")))
+    Ok(())
 }
 
 /// Runs `weldforce demo`.

@@ -2,9 +2,9 @@
 
 use super::CliError;
 use crate::analysis::{AnalysisConfig, MAX_SPEED_KMH, MIN_SPEED_KMH};
+use crate::api::server::{self, EdgeLimits};
 use crate::api::{self, AppState, ServiceConfig, DEFAULT_BODY_LIMIT_BYTES};
 use crate::geometry::{check_smoothing, QiTable};
-use std::future::IntoFuture;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -85,6 +85,12 @@ pub struct ServeArgs {
         value_name = "N"
     )]
     pub max_attempts: u32,
+    /// Bound of the in-memory caches in MiB (engine kernels and engines 7/8, statistics answers 1/8), 16–1048576.
+    #[arg(long, env = "WELDFORCE_CACHE_MB", default_value_t = api::DEFAULT_CACHE_MB, value_name = "MIB")]
+    pub cache_mb: u64,
+    /// Threads for the CPU work of reads (histories, statistics, dashboard pages), apart from the computation threads (default: half the cores, at least 1).
+    #[arg(long, env = "WELDFORCE_READ_THREADS", value_name = "N")]
+    pub read_threads: Option<usize>,
     /// Log format: `text` or `json` (level from RUST_LOG, default info).
     #[arg(
         long,
@@ -93,6 +99,21 @@ pub struct ServeArgs {
         value_name = "FORMAT"
     )]
     pub log_format: String,
+    /// Seconds a client has to send a complete request head (from connecting, or from the previous answer).
+    #[arg(long, env = "WELDFORCE_HEADER_TIMEOUT_SECS", default_value_t = server::DEFAULT_HEADER_TIMEOUT.as_secs(), value_name = "SECONDS")]
+    pub header_timeout_secs: u64,
+    /// Seconds a client has to send a complete request body (from the end of its head); a stalled upload stores nothing.
+    #[arg(long, env = "WELDFORCE_BODY_TIMEOUT_SECS", default_value_t = server::DEFAULT_BODY_TIMEOUT.as_secs(), value_name = "SECONDS")]
+    pub body_timeout_secs: u64,
+    /// Seconds a kept-alive connection may stay idle (no request in hand, no byte moved) before it is closed.
+    #[arg(long, env = "WELDFORCE_IDLE_TIMEOUT_SECS", default_value_t = server::DEFAULT_IDLE_TIMEOUT.as_secs(), value_name = "SECONDS")]
+    pub idle_timeout_secs: u64,
+    /// Connections served at once; beyond, a few more get health answers or 503 + Retry-After, the rest are closed.
+    #[arg(long, env = "WELDFORCE_MAX_CONNECTIONS", default_value_t = server::DEFAULT_MAX_CONNECTIONS, value_name = "N")]
+    pub max_connections: usize,
+    /// Uploads (POST …/measurements) in flight at once; beyond, 503 + Retry-After.
+    #[arg(long, env = "WELDFORCE_MAX_UPLOADS", default_value_t = server::DEFAULT_MAX_UPLOADS, value_name = "N")]
+    pub max_uploads: usize,
 }
 
 /// Parses a comma-separated speed list (km/h).
@@ -157,6 +178,19 @@ impl ServeArgs {
                 self.log_format
             )));
         }
+        if !(16..=1 << 20).contains(&self.cache_mb) {
+            return Err(CliError::Usage(format!(
+                "--cache-mb {} is outside 16–1048576",
+                self.cache_mb
+            )));
+        }
+        let read_threads = self.read_threads.unwrap_or(defaults.read_threads);
+        if !(1..=256).contains(&read_threads) {
+            return Err(CliError::Usage(format!(
+                "--read-threads {read_threads} is outside 1–256"
+            )));
+        }
+        let edge = self.edge_limits()?;
         Ok(ServiceConfig {
             listen,
             database: self.database.clone(),
@@ -171,6 +205,50 @@ impl ServeArgs {
             public_read: self.public_read,
             lease_secs: self.lease_secs,
             max_attempts: self.max_attempts,
+            cache_mb: self.cache_mb,
+            read_threads,
+            edge,
+            ..defaults
+        })
+    }
+
+    /// The timeouts and caps of the HTTP edge these arguments describe.
+    fn edge_limits(&self) -> Result<EdgeLimits, CliError> {
+        let secs = |name: &str, v: u64, max: u64| {
+            if (1..=max).contains(&v) {
+                Ok(Duration::from_secs(v))
+            } else {
+                Err(CliError::Usage(format!("--{name} must be 1–{max}")))
+            }
+        };
+        let header_timeout = secs("header-timeout-secs", self.header_timeout_secs, 3600)?;
+        let body_timeout = secs("body-timeout-secs", self.body_timeout_secs, 86_400)?;
+        let idle_timeout = secs("idle-timeout-secs", self.idle_timeout_secs, 3600)?;
+        // hyper's header timer also runs while a kept-alive connection waits for its next
+        // request, so a longer idle timeout would silently not apply.
+        if idle_timeout > header_timeout {
+            return Err(CliError::Usage(format!(
+                "--idle-timeout-secs {} exceeds --header-timeout-secs {}: the wait for the next request head is bounded by both; raise both",
+                self.idle_timeout_secs, self.header_timeout_secs
+            )));
+        }
+        if !(1..=1_000_000).contains(&self.max_connections) {
+            return Err(CliError::Usage(
+                "--max-connections must be 1–1000000".into(),
+            ));
+        }
+        if !(1..=100_000).contains(&self.max_uploads) {
+            return Err(CliError::Usage("--max-uploads must be 1–100000".into()));
+        }
+        let defaults = EdgeLimits::default();
+        Ok(EdgeLimits {
+            header_timeout,
+            body_timeout,
+            idle_timeout,
+            max_connections: self.max_connections,
+            max_uploads: self.max_uploads,
+            // A probe sends its request at once: never wait longer than for any other head.
+            overflow_header_timeout: defaults.overflow_header_timeout.min(header_timeout),
             ..defaults
         })
     }
@@ -217,52 +295,67 @@ pub async fn shutdown_signal() {
 /// How long open requests and computations in hand may take after SIGINT/SIGTERM.
 const SHUTDOWN_GRACE: Duration = Duration::from_secs(30);
 
+/// Binds `listen` with an error that says what to do when the port is taken.
+pub async fn bind(listen: SocketAddr) -> Result<tokio::net::TcpListener, CliError> {
+    tokio::net::TcpListener::bind(listen).await.map_err(|e| {
+        let hint = if e.kind() == std::io::ErrorKind::AddrInUse {
+            " (another process listens there: stop it or pass another --listen)"
+        } else {
+            ""
+        };
+        CliError::Runtime(format!("cannot listen on {listen}: {e}{hint}"))
+    })
+}
+
 /// Serves `config` until SIGINT/SIGTERM: HTTP, workers and a graceful stop.
 pub async fn serve(config: ServiceConfig) -> Result<(), CliError> {
     let listen = config.listen;
+    // Bind first: a taken port fails before the database is opened or migrated.
+    let listener = bind(listen).await?;
+    let addr = listener.local_addr().unwrap_or(listen);
     let state = AppState::new(config)
         .await
         .map_err(|e| CliError::Runtime(format!("cannot open the database: {e}")))?;
-    let listener = tokio::net::TcpListener::bind(listen)
-        .await
-        .map_err(|e| CliError::Runtime(format!("cannot listen on {listen}: {e}")))?;
-    let addr = listener.local_addr().unwrap_or(listen);
     let workers = crate::jobs::start_workers(&state);
     tracing::info!(%addr, database = %state.config.database.display(), workers = state.config.workers, "weldforce serving");
     println!("listening on http://{addr}");
-    let app = api::router(state.clone());
-    // One signal drives both halves: the HTTP server stops accepting and drains, and the
-    // workers stop claiming at once (not only after the last connection has closed).
+    serve_until_signal(listener, api::router(state.clone()), &state, workers).await;
+    state.db.close().await;
+    Ok(())
+}
+
+/// Serves `app` on `listener` through the edge of [`server::serve_listener`] until SIGINT or
+/// SIGTERM, then drains open requests and stops `workers`, each within [`SHUTDOWN_GRACE`].
+/// One signal drives both halves: the HTTP server stops accepting and drains, and the
+/// workers stop claiming at once (not only after the last connection has closed).
+pub async fn serve_until_signal(
+    listener: tokio::net::TcpListener,
+    app: axum::Router,
+    state: &AppState,
+    workers: crate::jobs::WorkerHandle,
+) {
     let (signal_tx, signal_rx) = tokio::sync::watch::channel(false);
     tokio::spawn(async move {
         shutdown_signal().await;
         let _ = signal_tx.send(true);
     });
     let mut http_rx = signal_rx.clone();
-    let server = axum::serve(listener, app)
-        .with_graceful_shutdown(async move {
-            let _ = http_rx.wait_for(|stop| *stop).await.is_ok();
-        })
-        .into_future();
+    let server = server::serve_listener(listener, app, state.config.edge.clone(), async move {
+        let _ = http_rx.wait_for(|stop| *stop).await.is_ok();
+    });
     tokio::pin!(server);
     let mut rx = signal_rx;
-    let served = tokio::select! {
-        r = &mut server => r,
+    tokio::select! {
+        _ = &mut server => {},
         _ = async { let _ = rx.wait_for(|stop| *stop).await.is_ok(); } => {
             workers.stop_claiming();
             // A client that never finishes its request must not hold the shutdown forever.
-            match tokio::time::timeout(SHUTDOWN_GRACE, &mut server).await {
-                Ok(r) => r,
-                Err(_) => {
-                    tracing::warn!("open requests did not finish within {SHUTDOWN_GRACE:?}; closing them");
-                    Ok(())
-                }
+            if tokio::time::timeout(SHUTDOWN_GRACE, &mut server).await.is_err() {
+                tracing::warn!("open requests did not finish within {SHUTDOWN_GRACE:?}; closing them");
             }
         }
     };
     workers.shutdown(SHUTDOWN_GRACE).await;
-    state.db.close().await;
-    served.map_err(|e| CliError::Runtime(format!("server error: {e}")))
 }
 
 /// Runs `weldforce serve`.
@@ -274,4 +367,64 @@ pub fn run(args: ServeArgs) -> Result<(), CliError> {
         .build()
         .map_err(|e| CliError::Runtime(format!("cannot start the runtime: {e}")))?;
     rt.block_on(serve(config))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    fn serve_args(extra: &[&str]) -> ServeArgs {
+        let argv = ["weldforce", "serve"].iter().chain(extra).copied();
+        match crate::cli::Cli::try_parse_from(argv).map(|c| c.command) {
+            Ok(crate::cli::Command::Serve(a)) => a,
+            other => panic!("not a serve command line: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn edge_flags_reach_the_config_with_defaults() {
+        let c = serve_args(&[]).config().unwrap();
+        assert_eq!(c.edge, EdgeLimits::default());
+        let c = serve_args(&[
+            "--header-timeout-secs",
+            "20",
+            "--body-timeout-secs",
+            "300",
+            "--idle-timeout-secs",
+            "15",
+            "--max-connections",
+            "100",
+            "--max-uploads",
+            "4",
+        ])
+        .config()
+        .unwrap();
+        assert_eq!(c.edge.header_timeout, Duration::from_secs(20));
+        assert_eq!(c.edge.body_timeout, Duration::from_secs(300));
+        assert_eq!(c.edge.idle_timeout, Duration::from_secs(15));
+        assert_eq!((c.edge.max_connections, c.edge.max_uploads), (100, 4));
+        // A short header timeout also shortens the overflow's.
+        let c = serve_args(&["--header-timeout-secs", "1", "--idle-timeout-secs", "1"])
+            .config()
+            .unwrap();
+        assert_eq!(c.edge.overflow_header_timeout, Duration::from_secs(1));
+    }
+
+    #[test]
+    fn bad_edge_flags_are_usage_errors() {
+        for bad in [
+            &["--header-timeout-secs", "0"][..],
+            &["--body-timeout-secs", "0"],
+            &["--idle-timeout-secs", "0"],
+            &["--idle-timeout-secs", "11"],
+            &["--max-connections", "0"],
+            &["--max-uploads", "0"],
+        ] {
+            assert!(
+                matches!(serve_args(bad).config(), Err(CliError::Usage(_))),
+                "{bad:?} was accepted"
+            );
+        }
+    }
 }

@@ -3,8 +3,10 @@
 //!
 //! Pages: the network overview (`/dashboard`), a section (`/dashboard/sections/{id}`) and a
 //! weld (`/dashboard/sections/{id}/welds/{weld_id}`). A person signs in once with a read
-//! token (`/dashboard/sign-in`), kept in the HttpOnly, SameSite=Strict cookie
-//! [`crate::api::TOKEN_COOKIE`] that the API's read extractor also accepts; with the
+//! token (`/dashboard/sign-in`); the service then starts a server-side session
+//! ([`crate::store::sessions`]) and puts its random id — never the token — into the HttpOnly,
+//! SameSite=Strict cookie [`crate::api::TOKEN_COOKIE`] that the API's read extractor also
+//! accepts. Sign-out ends the session; revoking the token ends all of its sessions. With the
 //! service's public-read flag on, no sign-in is needed. `weldforce demo` prints a one-time
 //! link (`/dashboard/sign-in/{code}`, see [`one_time_link`]) that signs the browser in directly.
 
@@ -13,8 +15,10 @@ mod pages;
 pub mod queries;
 pub mod svg;
 
+use crate::api::auth::session_cookie;
 use crate::api::{AppError, AppState, RequireRead, TOKEN_COOKIE};
-use crate::store::tokens::{self, Scope};
+use crate::store::sessions;
+use crate::store::tokens::{self, Scope, TokenInfo};
 use axum::extract::{Form, OriginalUri, Path, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Redirect, Response};
@@ -23,13 +27,15 @@ use axum::Router;
 use html::{page, BASE};
 use serde::Deserialize;
 use sha2::{Digest, Sha256};
-use std::collections::HashMap;
-use std::sync::{Mutex, OnceLock};
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 use svg::escape;
 
-/// Lifetime of the sign-in cookie (12 h): long enough for a working day.
-const COOKIE_MAX_AGE_S: u64 = 12 * 3600;
+/// Lifetime of a dashboard session and its cookie (12 h): long enough for a working day.
+pub const SESSION_TTL: Duration = Duration::from_secs(12 * 3600);
+
+/// Most one-time sign-in codes pending at once; beyond it the least recently made go first.
+pub const MAX_PENDING_SIGN_IN_CODES: usize = 256;
 
 /// Routes of the dashboard pages, its assets, the sign-in flow and `/` (a redirect here).
 pub fn routes() -> Router<AppState> {
@@ -95,7 +101,7 @@ impl IntoResponse for PageError {
                 let to = format!("{BASE}/sign-in?next={}", html::url_encode(&next));
                 let mut r = Redirect::to(&to).into_response();
                 if clear_cookie {
-                    if let Some(c) = token_cookie("", &HeaderMap::new()) {
+                    if let Some(c) = session_cookie_header("", &HeaderMap::new()) {
                         r.headers_mut().insert(header::SET_COOKIE, c);
                     }
                 }
@@ -232,20 +238,22 @@ fn same_origin(headers: &HeaderMap) -> bool {
     !host.is_empty() && origin_host.eq_ignore_ascii_case(host)
 }
 
-/// The Set-Cookie value carrying a token (empty token: delete the cookie).
-fn token_cookie(token: &str, headers: &HeaderMap) -> Option<HeaderValue> {
+/// The Set-Cookie value carrying a session id (empty: delete the cookie).
+fn session_cookie_header(session_id: &str, headers: &HeaderMap) -> Option<HeaderValue> {
     // Behind a TLS proxy the cookie is marked Secure; on plain http (the demo) it cannot be.
     let secure = headers
         .get("x-forwarded-proto")
         .and_then(|v| v.to_str().ok())
         .is_some_and(|p| p.eq_ignore_ascii_case("https"));
-    let max_age = if token.is_empty() {
+    let max_age = if session_id.is_empty() {
         0
     } else {
-        COOKIE_MAX_AGE_S
+        SESSION_TTL.as_secs()
     };
+    // SameSite=Strict also suits the one-time link: it is opened from a terminal or typed
+    // (no cross-site initiator), and its redirect to the dashboard is then same-site.
     HeaderValue::from_str(&format!(
-        "{TOKEN_COOKIE}={token}; Path=/; HttpOnly; SameSite=Strict; Max-Age={max_age}{}",
+        "{TOKEN_COOKIE}={session_id}; Path=/; HttpOnly; SameSite=Strict; Max-Age={max_age}{}",
         if secure { "; Secure" } else { "" }
     ))
     .ok()
@@ -260,8 +268,8 @@ fn sign_in_page(
     let mut body = String::from("<div class=\"signin\"><h1>Sign in</h1>");
     body.push_str(
         "<p class=\"lead\">Paste a token with the <code>read</code> scope (created with \
-         <code>weldforce token create --scope read</code>). It is kept in an HttpOnly cookie \
-         of this site for 12 hours.</p>",
+         <code>weldforce token create --scope read</code>). It starts a session of 12 hours \
+         in this browser; the token itself is not kept.</p>",
     );
     if public_read {
         body.push_str(&format!(
@@ -334,7 +342,7 @@ async fn sign_in(
     let token = f.token.trim();
     match tokens::verify(&state.db, token).await {
         Ok(Some(info)) if info.scope.allows(Scope::Read) => {
-            signed_in_redirect(token, &next, &headers)
+            start_session(&state, &info, &next, &headers).await
         }
         Ok(Some(info)) => sign_in_page(
             StatusCode::FORBIDDEN,
@@ -355,50 +363,120 @@ async fn sign_in(
     }
 }
 
-fn signed_in_redirect(token: &str, next: &str, headers: &HeaderMap) -> Response {
+/// Starts a session for a verified reader and redirects to `next` with its cookie.
+async fn start_session(
+    state: &AppState,
+    info: &TokenInfo,
+    next: &str,
+    headers: &HeaderMap,
+) -> Response {
+    // The browser's previous session, if any, is replaced: end it rather than orphan it.
+    if let Some(old) = session_cookie(headers) {
+        if let Err(e) = sessions::revoke(&state.db, &old).await {
+            return PageError::from(e).into_response();
+        }
+    }
+    match sessions::create(&state.db, info, SESSION_TTL).await {
+        Ok(id) => signed_in_redirect(&id, next, headers),
+        Err(e) => PageError::from(e).into_response(),
+    }
+}
+
+fn signed_in_redirect(session_id: &str, next: &str, headers: &HeaderMap) -> Response {
     let mut r = Redirect::to(next).into_response();
-    if let Some(c) = token_cookie(token, headers) {
+    if let Some(c) = session_cookie_header(session_id, headers) {
         r.headers_mut().insert(header::SET_COOKIE, c);
     }
-    r.headers_mut()
-        .insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    let h = r.headers_mut();
+    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    // The one-time link's code is in the URL of this answer: never pass it on as a referrer.
+    h.insert(
+        header::REFERRER_POLICY,
+        HeaderValue::from_static("no-referrer"),
+    );
     r
 }
 
-async fn sign_out(headers: HeaderMap) -> Response {
+async fn sign_out(State(state): State<AppState>, headers: HeaderMap) -> Response {
     if !same_origin(&headers) {
         return PageError::Denied(StatusCode::FORBIDDEN, "cross-site sign-out refused".into())
             .into_response();
     }
+    // End the session on the server too: a copy of the cookie must stop working at once.
+    if let Some(id) = session_cookie(&headers) {
+        if let Err(e) = sessions::revoke(&state.db, &id).await {
+            return PageError::from(e).into_response();
+        }
+    }
     let mut r = Redirect::to(&format!("{BASE}/sign-in")).into_response();
-    if let Some(c) = token_cookie("", &headers) {
+    if let Some(c) = session_cookie_header("", &headers) {
         r.headers_mut().insert(header::SET_COOKIE, c);
     }
     r
 }
 
-/// Pending one-time sign-in links: SHA-256 of the code → (token, expiry).
-fn links() -> &'static Mutex<HashMap<String, (String, Instant)>> {
-    static LINKS: OnceLock<Mutex<HashMap<String, (String, Instant)>>> = OnceLock::new();
-    LINKS.get_or_init(|| Mutex::new(HashMap::new()))
+/// A pending one-time sign-in: the public id of the token it signs in with (not the secret:
+/// the process keeps no token in memory), and when the code expires.
+#[derive(Debug, Clone)]
+struct PendingSignIn {
+    token_id: String,
+    expires: Instant,
 }
 
-fn code_key(code: &str) -> String {
-    crate::store::hex(&Sha256::digest(code.as_bytes()))
+/// Pending one-time sign-in codes by SHA-256 of the code (the codes themselves are not kept),
+/// at most a fixed number: quick_cache evicts the coldest beyond it, and expired codes are
+/// dropped whenever a new one is made.
+struct SignInCodes {
+    pending: quick_cache::sync::Cache<[u8; 32], PendingSignIn>,
+}
+
+impl SignInCodes {
+    fn new(capacity: usize) -> Self {
+        Self {
+            pending: quick_cache::sync::Cache::new(capacity),
+        }
+    }
+
+    /// A fresh code for `token`, valid for `ttl`.
+    fn issue(&self, token: &str, ttl: Duration) -> String {
+        let code = crate::store::random_hex(24);
+        let now = Instant::now();
+        self.pending.retain(|_, p| p.expires > now);
+        self.pending.insert(
+            code_key(&code),
+            PendingSignIn {
+                // A malformed token gives a code that signs nobody in (no token has an empty id).
+                token_id: tokens::public_id(token).unwrap_or_default().to_string(),
+                expires: now + ttl,
+            },
+        );
+        code
+    }
+
+    /// Consumes a code: the token id it signs in with, if it is pending and unexpired.
+    fn redeem(&self, code: &str) -> Option<String> {
+        self.pending
+            .remove(&code_key(code))
+            .map(|(_, p)| p)
+            .filter(|p| p.expires > Instant::now())
+            .map(|p| p.token_id)
+    }
+}
+
+/// The codes of this process (`weldforce demo` makes them before serving).
+fn links() -> &'static SignInCodes {
+    static LINKS: OnceLock<SignInCodes> = OnceLock::new();
+    LINKS.get_or_init(|| SignInCodes::new(MAX_PENDING_SIGN_IN_CODES))
+}
+
+fn code_key(code: &str) -> [u8; 32] {
+    Sha256::digest(code.as_bytes()).into()
 }
 
 /// Registers a one-time sign-in code for `token`, valid for `ttl` in this process; the path
 /// `/dashboard/sign-in/{code}` then signs a browser in once. Returns that path.
 pub fn one_time_link(token: &str, ttl: Duration) -> String {
-    let code = crate::store::random_hex(24);
-    let mut m = match links().lock() {
-        Ok(m) => m,
-        Err(p) => p.into_inner(),
-    };
-    let now = Instant::now();
-    m.retain(|_, (_, exp)| *exp > now);
-    m.insert(code_key(&code), (token.to_string(), now + ttl));
-    format!("{BASE}/sign-in/{code}")
+    format!("{BASE}/sign-in/{}", links().issue(token, ttl))
 }
 
 async fn sign_in_link(
@@ -406,19 +484,12 @@ async fn sign_in_link(
     headers: HeaderMap,
     Path(code): Path<String>,
 ) -> Response {
-    let entry = {
-        let mut m = match links().lock() {
-            Ok(m) => m,
-            Err(p) => p.into_inner(),
-        };
-        m.remove(&code_key(&code))
-    };
-    match entry {
-        Some((token, exp)) if exp > Instant::now() => {
+    match links().redeem(&code) {
+        Some(token_id) => {
             // The token may have been revoked since the link was made.
-            match tokens::verify(&state.db, &token).await {
+            match tokens::active_by_id(&state.db, &token_id).await {
                 Ok(Some(info)) if info.scope.allows(Scope::Read) => {
-                    signed_in_redirect(&token, BASE, &headers)
+                    start_session(&state, &info, BASE, &headers).await
                 }
                 Ok(_) => sign_in_page(
                     StatusCode::UNAUTHORIZED,
@@ -475,23 +546,50 @@ mod tests {
 
     #[test]
     fn cookie_is_httponly_strict() {
-        let h = HeaderMap::new();
-        let c = token_cookie("wf_a_b", &h).unwrap();
+        let mut h = HeaderMap::new();
+        let c = session_cookie_header("00ff", &h).unwrap();
         let s = c.to_str().unwrap();
-        assert!(s.starts_with("weldforce_token=wf_a_b;"));
+        assert!(s.starts_with("weldforce_token=00ff;"));
         assert!(s.contains("HttpOnly") && s.contains("SameSite=Strict") && s.contains("Path=/"));
-        assert!(!s.contains("Secure"));
-        let gone = token_cookie("", &h).unwrap();
+        assert!(s.contains("Max-Age=43200") && !s.contains("Secure"));
+        let gone = session_cookie_header("", &h).unwrap();
         assert!(gone.to_str().unwrap().contains("Max-Age=0"));
+        // Behind a TLS-terminating proxy the cookie is Secure.
+        h.insert("x-forwarded-proto", HeaderValue::from_static("https"));
+        let c = session_cookie_header("00ff", &h).unwrap();
+        assert!(c.to_str().unwrap().ends_with("; Secure"));
     }
 
     #[test]
-    fn one_time_links_work_once() {
-        let path = one_time_link("wf_x_y", Duration::from_secs(60));
-        let code = path.rsplit('/').next().unwrap().to_string();
-        let key = code_key(&code);
-        let got = links().lock().unwrap().remove(&key);
-        assert_eq!(got.map(|g| g.0), Some("wf_x_y".to_string()));
-        assert!(links().lock().unwrap().get(&key).is_none());
+    fn one_time_links_work_once_and_keep_no_secret() {
+        let codes = SignInCodes::new(8);
+        let code = codes.issue("wf_0a1b_ffee", Duration::from_secs(60));
+        assert_eq!(codes.redeem(&code).as_deref(), Some("0a1b"));
+        assert_eq!(codes.redeem(&code), None);
+        // The global registry hands out working paths too.
+        let path = one_time_link("wf_0a1b_ffee", Duration::from_secs(60));
+        let code = path.strip_prefix("/dashboard/sign-in/").unwrap();
+        assert_eq!(links().redeem(code).as_deref(), Some("0a1b"));
+    }
+
+    #[test]
+    fn pending_codes_are_bounded() {
+        let codes = SignInCodes::new(MAX_PENDING_SIGN_IN_CODES);
+        for _ in 0..MAX_PENDING_SIGN_IN_CODES * 4 {
+            codes.issue("wf_0a1b_ffee", Duration::from_secs(60));
+        }
+        let n = codes.pending.len();
+        assert!(n <= MAX_PENDING_SIGN_IN_CODES, "{n}");
+    }
+
+    #[test]
+    fn expired_codes_are_refused_and_dropped() {
+        let codes = SignInCodes::new(8);
+        let old = codes.issue("wf_0a1b_ffee", Duration::ZERO);
+        codes.issue("wf_0a1b_ffee", Duration::from_secs(60));
+        assert_eq!(codes.pending.len(), 1, "the expired code was dropped");
+        assert_eq!(codes.redeem(&old), None);
+        let gone = codes.issue("wf_0a1b_ffee", Duration::ZERO);
+        assert_eq!(codes.redeem(&gone), None);
     }
 }

@@ -134,9 +134,14 @@ fn build_population(rows: Vec<PopulationRow>) -> Population {
     }
 }
 
-/// Population statistics off the async threads (CPU work, a few ms to a few hundred).
-async fn statistics(input: PopulationInput) -> Result<PopulationStatistics, PageError> {
-    tokio::task::spawn_blocking(move || population_statistics(&input, StatsOptions::default()))
+/// Population statistics on the bounded read pool (CPU work, a few ms to a few hundred).
+async fn statistics(
+    state: &AppState,
+    input: PopulationInput,
+) -> Result<PopulationStatistics, PageError> {
+    state
+        .compute
+        .run_read(move |_| population_statistics(&input, StatsOptions::default()))
         .await
         .map_err(|e| PageError::Internal(format!("statistics task: {e}")))
 }
@@ -206,17 +211,19 @@ pub(crate) async fn overview(
     let n_welds_total: i64 = sections.iter().map(|s| s.welds).sum();
 
     let net_input = pop.input.clone();
-    let (net, per_section) = tokio::task::spawn_blocking(move || {
-        let opt = StatsOptions::default();
-        let net = population_statistics(&net_input, opt);
-        let per: Vec<PopulationStatistics> = per_section_inputs
-            .iter()
-            .map(|i| population_statistics(i, opt))
-            .collect();
-        (net, per)
-    })
-    .await
-    .map_err(|e| PageError::Internal(format!("statistics task: {e}")))?;
+    let (net, per_section) = state
+        .compute
+        .run_read(move |_| {
+            let opt = StatsOptions::default();
+            let net = population_statistics(&net_input, opt);
+            let per: Vec<PopulationStatistics> = per_section_inputs
+                .iter()
+                .map(|i| population_statistics(i, opt))
+                .collect();
+            (net, per)
+        })
+        .await
+        .map_err(|e| PageError::Internal(format!("statistics task: {e}")))?;
 
     let mut body = String::new();
     body.push_str("<h1>Weld network</h1><p class=\"lead\">Dynamic wheel–rail contact forces at rail welds, per track section, from the latest measurement of each weld.</p>");
@@ -537,7 +544,7 @@ pub(crate) async fn section(
         section_id: &section_id,
         weld_ids: &weld_ids,
     };
-    let st = statistics(pop.input.clone()).await?;
+    let st = statistics(&state, pop.input.clone()).await?;
     let list = store::welds::list(
         db,
         &WeldQuery {
@@ -1173,21 +1180,22 @@ pub(crate) async fn weld(
         }
     };
 
-    // The history is computed on demand (a few ms): CPU work off the async threads.
-    let compute = state.compute.clone();
+    // The history is computed on demand (a few ms): CPU work on the bounded read pool.
     let params = input.params;
     let z = input.heights_mm.clone();
     let (dx, x0) = (input.sample_interval_mm, input.x0_mm);
-    let hist: Result<History, String> = tokio::task::spawn_blocking(move || {
-        let mut profile = Profile::from_heights(dx, z).map_err(|e| e.to_string())?;
-        profile.x0_mm = x0;
-        let engine = compute.engine(&params).map_err(|e| e.to_string())?;
-        engine
-            .history(&profile, &compute.config, speed, direction, HISTORY_POINTS)
-            .map_err(|e| e.to_string())
-    })
-    .await
-    .map_err(|e| PageError::Internal(format!("history task: {e}")))?;
+    let hist: Result<History, String> = state
+        .compute
+        .run_read(move |compute| {
+            let mut profile = Profile::from_heights(dx, z).map_err(|e| e.to_string())?;
+            profile.x0_mm = x0;
+            let engine = compute.engine(&params).map_err(|e| e.to_string())?;
+            engine
+                .history(&profile, &compute.config, speed, direction, HISTORY_POINTS)
+                .map_err(|e| e.to_string())
+        })
+        .await
+        .map_err(|e| PageError::Internal(format!("history task: {e}")))?;
     let hist = hist
         .map_err(|e| PageError::Internal(format!("history of {}: {e}", chosen.measurement_id)))?;
 

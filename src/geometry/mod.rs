@@ -9,7 +9,7 @@ pub use metrics::{
     QI_BASIS_MM,
 };
 pub use profile::{
-    detect_format, parse_csv, parse_profile_text, parse_railprof, Profile, ProfileError,
-    ProfileFormat, MAX_ABS_HEIGHT_MM, MAX_INTERVAL_MM, MAX_LENGTH_MM, MAX_SAMPLES, MIN_INTERVAL_MM,
-    MIN_SAMPLES,
+    csv_record_line, detect_format, parse_csv, parse_profile_text, parse_railprof, Profile,
+    ProfileError, ProfileFormat, MAX_ABS_HEIGHT_MM, MAX_INTERVAL_MM, MAX_LENGTH_MM, MAX_SAMPLES,
+    MIN_INTERVAL_MM, MIN_SAMPLES,
 };

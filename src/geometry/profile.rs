@@ -214,19 +214,54 @@ fn parse_number(field: &str, row: usize, what: &str) -> Result<f64, ProfileError
         .map_err(|_| ProfileError::at(row, format!("{what} '{t}' is not a number")))
 }
 
-/// CSV with a header naming `x_mm` and `z_mm` (other columns ignored).
+/// The 1-based line of `text` where a CSV record read from it starts. The csv reader stamps
+/// a record with where it stood before it, that is before the blank lines it skipped: step
+/// over those line breaks (each `\n` is one line).
+/// (Also used for the CSV uploads of the service.)
+pub fn csv_record_line(text: &str, rec: &csv::StringRecord, fallback: usize) -> usize {
+    let Some(pos) = rec.position() else {
+        return fallback;
+    };
+    let bytes = text.as_bytes();
+    let mut at = usize::try_from(pos.byte()).unwrap_or(usize::MAX);
+    let mut line = usize::try_from(pos.line()).unwrap_or(fallback);
+    while let Some(&b) = bytes.get(at) {
+        match b {
+            b'\n' => line += 1,
+            b'\r' => {}
+            _ => break,
+        }
+        at += 1;
+    }
+    line
+}
+
+/// CSV with a header naming `x_mm` and `z_mm` (other columns ignored). Read with the csv
+/// crate (RFC 4180), so quoted fields in the other columns (a comma in a name) are fine.
 pub fn parse_csv(text: &str) -> Result<Profile, ProfileError> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.trim_end_matches('\r')))
-        .filter(|(_, l)| !l.trim().is_empty());
-    let (hrow, header) = lines
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let mut records = reader.records().filter(|r| {
+        r.as_ref().map_or(true, |rec| {
+            rec.len() > 1 || rec.iter().any(|f| !f.is_empty())
+        })
+    });
+    let line = |rec: &csv::StringRecord| csv_record_line(text, rec, 0);
+    let bad = |e: csv::Error| {
+        let row = e.position().map_or(0, |p| p.line() as usize);
+        ProfileError::at(row, format!("unreadable CSV: {e}"))
+    };
+    let header = records
         .next()
-        .ok_or_else(|| ProfileError::whole("the file is empty"))?;
+        .ok_or_else(|| ProfileError::whole("the file is empty"))?
+        .map_err(bad)?;
+    let hrow = line(&header);
     let cols: Vec<String> = header
-        .split(',')
-        .map(|c| c.trim().trim_start_matches('\u{feff}').to_ascii_lowercase())
+        .iter()
+        .map(|c| c.trim_start_matches('\u{feff}').trim().to_ascii_lowercase())
         .collect();
     let ix = cols.iter().position(|c| c == "x_mm");
     let iz = cols.iter().position(|c| c == "z_mm");
@@ -235,26 +270,30 @@ pub fn parse_csv(text: &str) -> Result<Profile, ProfileError> {
         _ => {
             return Err(ProfileError::at(
                 hrow,
-                format!("CSV header must name x_mm and z_mm, got '{header}'"),
+                format!(
+                    "CSV header must name x_mm and z_mm, got '{}'",
+                    cols.join(",")
+                ),
             ))
         }
     };
     let (mut xs, mut zs, mut rows) = (Vec::new(), Vec::new(), Vec::new());
-    for (row, line) in lines {
+    for rec in records {
+        let rec = rec.map_err(bad)?;
+        let row = line(&rec);
         if xs.len() >= MAX_SAMPLES {
             return Err(ProfileError::whole(format!(
                 "more than {MAX_SAMPLES} samples"
             )));
         }
-        let fields: Vec<&str> = line.split(',').collect();
-        if fields.len() != cols.len() {
+        if rec.len() != cols.len() {
             return Err(ProfileError::at(
                 row,
-                format!("{} fields, the header has {}", fields.len(), cols.len()),
+                format!("{} fields, the header has {}", rec.len(), cols.len()),
             ));
         }
-        xs.push(parse_number(fields[ix], row, "x_mm")?);
-        zs.push(parse_number(fields[iz], row, "z_mm")?);
+        xs.push(parse_number(&rec[ix], row, "x_mm")?);
+        zs.push(parse_number(&rec[iz], row, "z_mm")?);
         rows.push(row);
     }
     Profile::from_xz_rows(&xs, &zs, &rows)
@@ -314,6 +353,23 @@ mod tests {
             ));
         }
         s
+    }
+
+    #[test]
+    fn csv_fields_may_be_quoted() {
+        let mut s = String::from("name,x_mm,z_mm\r\n");
+        for i in 0..20 {
+            s.push_str(&format!(
+                "\"weld, \"\"a\"\"\",{},\"{}\"\r\n",
+                5 * i,
+                0.01 * i as f64
+            ));
+        }
+        let p = parse_csv(&s).unwrap();
+        assert_eq!(p.len(), 20);
+        assert!((p.z_mm[3] - 0.03).abs() < 1e-12);
+        let e = parse_csv("x_mm,z_mm\n0,1\n\r\n\n5\n").unwrap_err();
+        assert_eq!(e.row, Some(5));
     }
 
     #[test]

@@ -5,7 +5,7 @@ use crate::store::results::{self, Computed};
 use crate::store::{now_text, now_unix, random_hex, StoreError};
 use serde::Serialize;
 use sqlx::{QueryBuilder, Sqlite, SqliteConnection, SqlitePool};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap, HashSet};
 
 const INSERT_CHUNK: usize = 500;
 
@@ -93,6 +93,19 @@ pub async fn claim(
     lease_secs: u64,
 ) -> Result<Vec<Claimed>, StoreError> {
     let mut tx = crate::store::begin_write(pool).await?;
+    let claimed = claim_on(&mut tx, owner, n, lease_secs).await?;
+    tx.commit().await?;
+    Ok(claimed)
+}
+
+/// Like [`claim`], on the caller's write transaction (the workers' writer batches it with
+/// other writes); the claim holds only once that transaction commits.
+pub async fn claim_on(
+    conn: &mut SqliteConnection,
+    owner: &str,
+    n: usize,
+    lease_secs: u64,
+) -> Result<Vec<Claimed>, StoreError> {
     let now = now_text();
     let claimed: Vec<Claimed> = sqlx::query_as(
         "UPDATE tasks SET status = 'running', lease_owner = ?1, lease_until = ?2, \
@@ -104,7 +117,7 @@ pub async fn claim(
     .bind(now_unix() + lease_secs as i64)
     .bind(&now)
     .bind(n as i64)
-    .fetch_all(&mut *tx)
+    .fetch_all(&mut *conn)
     .await?;
     let mut jobs: Vec<&str> = claimed.iter().map(|c| c.job_id.as_str()).collect();
     jobs.sort_unstable();
@@ -115,20 +128,22 @@ pub async fn claim(
         )
         .bind(&now)
         .bind(job)
-        .execute(&mut *tx)
+        .execute(&mut *conn)
         .await?;
     }
-    tx.commit().await?;
     Ok(claimed)
 }
 
 /// Extends the lease of `owner`'s running tasks.
-pub async fn extend(
-    pool: &SqlitePool,
+pub async fn extend<'e, E: sqlx::Executor<'e, Database = Sqlite>>(
+    db: E,
     owner: &str,
     task_ids: &[i64],
     lease_secs: u64,
 ) -> Result<(), StoreError> {
+    if task_ids.is_empty() {
+        return Ok(());
+    }
     let mut qb = QueryBuilder::<Sqlite>::new("UPDATE tasks SET lease_until = ");
     qb.push_bind(now_unix() + lease_secs as i64);
     qb.push(" WHERE status = 'running' AND lease_owner = ");
@@ -139,7 +154,7 @@ pub async fn extend(
         sep.push_bind(*id);
     }
     qb.push(")");
-    qb.build().execute(pool).await?;
+    qb.build().execute(db).await?;
     Ok(())
 }
 
@@ -217,67 +232,140 @@ async fn finish_on(
     max_attempts: u32,
 ) -> Result<usize, StoreError> {
     use sqlx::Connection;
-    let now = now_text();
     let mut tx = conn.begin_with("BEGIN IMMEDIATE").await?;
+    let done = finish_in_tx(&mut tx, &[(owner, outcomes)], max_attempts).await?;
+    tx.commit().await?;
+    Ok(done.first().copied().unwrap_or(0))
+}
+
+/// Writes the outcomes of several owners' chunks on the caller's write transaction, as
+/// [`finish`] does for one: the workers' writer commits the chunks that are ready together,
+/// with one results write and one job update. Returns, per chunk, the number of
+/// measurements whose results were written.
+pub async fn finish_in_tx(
+    conn: &mut SqliteConnection,
+    chunks: &[(&str, &[(Claimed, Outcome)])],
+    max_attempts: u32,
+) -> Result<Vec<usize>, StoreError> {
+    // Set-based: a statement per chunk, not per task. Each statement is a round trip to the
+    // connection's thread; per-task statements made the commits of 100 000 welds cost far
+    // more than their computation.
+    let now = now_text();
     let mut per_job: BTreeMap<String, (i64, i64)> = BTreeMap::new();
     let mut computed: Vec<&Computed> = Vec::new();
-    for (task, outcome) in outcomes {
-        match outcome {
-            Outcome::Done(c) => {
-                let r = sqlx::query(
-                    "UPDATE tasks SET status = 'done', lease_owner = NULL, lease_until = NULL, \
-                     last_error = NULL, updated_at = ? \
-                     WHERE task_id = ? AND lease_owner = ? AND status = 'running'",
-                )
-                .bind(&now)
-                .bind(task.task_id)
-                .bind(owner)
-                .execute(&mut *tx)
-                .await?;
-                if r.rows_affected() == 1 {
-                    per_job.entry(task.job_id.clone()).or_default().0 += 1;
-                    // A newer task of the same measurement (a re-computation queued after a
-                    // parameter change) owns the results: this one may have read old parameters.
-                    let (newer,): (i64,) = sqlx::query_as(
-                        "SELECT COUNT(*) FROM tasks WHERE measurement_id = ? AND task_id > ?",
-                    )
-                    .bind(&task.measurement_id)
-                    .bind(task.task_id)
-                    .fetch_one(&mut *tx)
-                    .await?;
-                    if newer == 0 {
-                        computed.push(c);
-                    }
-                }
+    let mut written = Vec::with_capacity(chunks.len());
+    for (owner, outcomes) in chunks {
+        let before = computed.len();
+        let done: HashMap<i64, (&Claimed, &Computed)> = outcomes
+            .iter()
+            .filter_map(|(t, o)| match o {
+                Outcome::Done(c) => Some((t.task_id, (t, c))),
+                Outcome::Failed(_) => None,
+            })
+            .collect();
+        let ids: Vec<i64> = done.keys().copied().collect();
+        for ids in ids.chunks(IN_CHUNK) {
+            // Only tasks still leased to `owner`: one taken over after an expired lease is
+            // not finished twice.
+            let mut qb = QueryBuilder::<Sqlite>::new(
+                "UPDATE tasks SET status = 'done', lease_owner = NULL, lease_until = NULL, \
+                 last_error = NULL, updated_at = ",
+            );
+            qb.push_bind(now.as_str());
+            qb.push(" WHERE lease_owner = ");
+            qb.push_bind(*owner);
+            qb.push(" AND status = 'running' AND task_id IN (");
+            push_ids(&mut qb, ids);
+            qb.push(") RETURNING task_id");
+            let marked: Vec<(i64,)> = qb.build_query_as().fetch_all(&mut *conn).await?;
+            if marked.is_empty() {
+                continue;
             }
-            Outcome::Failed(err) => {
-                let status: Option<(String,)> = sqlx::query_as(
-                    "UPDATE tasks SET status = CASE WHEN attempts >= ? THEN 'failed' ELSE 'queued' END, \
-                     last_error = ?, lease_owner = NULL, lease_until = NULL, updated_at = ? \
-                     WHERE task_id = ? AND lease_owner = ? AND status = 'running' RETURNING status",
-                )
-                .bind(max_attempts as i64)
-                .bind(err)
-                .bind(&now)
-                .bind(task.task_id)
-                .bind(owner)
-                .fetch_optional(&mut *tx)
-                .await?;
-                if matches!(status, Some((s,)) if s == "failed") {
-                    per_job.entry(task.job_id.clone()).or_default().1 += 1;
+            // A newer task of the same measurement (a re-computation queued after a
+            // parameter change) owns the results: this one may have read old parameters.
+            let mut qb =
+                QueryBuilder::<Sqlite>::new("SELECT t.task_id FROM tasks t WHERE t.task_id IN (");
+            push_ids(&mut qb, marked.iter().map(|(id,)| id));
+            qb.push(
+                ") AND EXISTS (SELECT 1 FROM tasks n \
+                 WHERE n.measurement_id = t.measurement_id AND n.task_id > t.task_id)",
+            );
+            let superseded: Vec<(i64,)> = qb.build_query_as().fetch_all(&mut *conn).await?;
+            let superseded: HashSet<i64> = superseded.into_iter().map(|(id,)| id).collect();
+            // In the chunk's order, so that the results are written in a stable order.
+            let marked: HashSet<i64> = marked.into_iter().map(|(id,)| id).collect();
+            for (task, outcome) in outcomes.iter() {
+                if !matches!(outcome, Outcome::Done(_)) || !marked.contains(&task.task_id) {
+                    continue;
+                }
+                per_job.entry(task.job_id.clone()).or_default().0 += 1;
+                if let (false, Some((_, c))) =
+                    (superseded.contains(&task.task_id), done.get(&task.task_id))
+                {
+                    computed.push(c);
                 }
             }
         }
+        // Failures are rare: one statement each.
+        for (task, outcome) in outcomes.iter() {
+            let Outcome::Failed(err) = outcome else {
+                continue;
+            };
+            let status: Option<(String,)> = sqlx::query_as(
+                "UPDATE tasks SET status = CASE WHEN attempts >= ? THEN 'failed' ELSE 'queued' END, \
+                 last_error = ?, lease_owner = NULL, lease_until = NULL, updated_at = ? \
+                 WHERE task_id = ? AND lease_owner = ? AND status = 'running' RETURNING status",
+            )
+            .bind(max_attempts as i64)
+            .bind(err)
+            .bind(&now)
+            .bind(task.task_id)
+            .bind(*owner)
+            .fetch_optional(&mut *conn)
+            .await?;
+            if matches!(status, Some((s,)) if s == "failed") {
+                per_job.entry(task.job_id.clone()).or_default().1 += 1;
+            }
+        }
+        written.push(computed.len() - before);
     }
-    results::write(&mut tx, &computed, &now).await?;
-    count_finished(&mut tx, &per_job, &now).await?;
-    tx.commit().await?;
-    Ok(computed.len())
+    results::write(&mut *conn, &computed, &now).await?;
+    count_finished(&mut *conn, &per_job, &now).await?;
+    Ok(written)
+}
+
+/// Most ids bound in one `IN (...)` list.
+const IN_CHUNK: usize = 500;
+
+fn push_ids<'a>(qb: &mut QueryBuilder<'_, Sqlite>, ids: impl IntoIterator<Item = &'a i64>) {
+    let mut sep = qb.separated(", ");
+    for id in ids {
+        sep.push_bind(*id);
+    }
 }
 
 /// Re-queues tasks whose lease expired (their worker died or stalled); tasks that used up
 /// their attempts are failed instead. Returns (re-queued, failed).
 pub async fn reap(pool: &SqlitePool, max_attempts: u32) -> Result<(usize, usize), StoreError> {
+    requeue_running(pool, max_attempts, Some(now_unix())).await
+}
+
+/// At start-up, under the database lock ([`crate::store::DbLock`]): every task still
+/// `running` was leased by a process that has died (only the lock holder computes), so all
+/// of them are re-queued at once instead of after their lease. The interrupted attempt
+/// counts, as for an expired lease, so that a weld that kills the process is failed after
+/// `max_attempts` restarts instead of crashing it forever. Returns (re-queued, failed).
+pub async fn recover(pool: &SqlitePool, max_attempts: u32) -> Result<(usize, usize), StoreError> {
+    requeue_running(pool, max_attempts, None).await
+}
+
+/// Re-queues (or fails) `running` tasks whose lease ends before `expired_before` (all of
+/// them when `None`), and settles their jobs.
+async fn requeue_running(
+    pool: &SqlitePool,
+    max_attempts: u32,
+    expired_before: Option<i64>,
+) -> Result<(usize, usize), StoreError> {
     let now = now_text();
     let mut tx = crate::store::begin_write(pool).await?;
     let rows: Vec<(String, String)> = sqlx::query_as(
@@ -287,11 +375,11 @@ pub async fn reap(pool: &SqlitePool, max_attempts: u32) -> Result<(usize, usize)
              THEN 'lease expired ' || attempts || ' times: the computation crashed or stalled' \
              ELSE last_error END, \
            lease_owner = NULL, lease_until = NULL, updated_at = ?2 \
-         WHERE status = 'running' AND lease_until < ?3 RETURNING job_id, status",
+         WHERE status = 'running' AND (?3 IS NULL OR lease_until < ?3) RETURNING job_id, status",
     )
     .bind(max_attempts as i64)
     .bind(&now)
-    .bind(now_unix())
+    .bind(expired_before)
     .fetch_all(&mut *tx)
     .await?;
     let mut per_job: BTreeMap<String, (i64, i64)> = BTreeMap::new();

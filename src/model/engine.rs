@@ -14,9 +14,10 @@ use super::params::{ModelParams, ParamError};
 use super::response::RampResponse;
 use super::transfer::Transfer;
 use num_complex::Complex64;
+use quick_cache::sync::Cache;
+use quick_cache::Weighter;
 use rustfft::{Fft, FftPlanner};
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 use std::fmt;
 use std::str::FromStr;
 use std::sync::{Arc, Mutex, RwLock};
@@ -27,6 +28,55 @@ use std::sync::{Arc, Mutex, RwLock};
 pub const MAX_SUBSTEP_S: f64 = 250e-6;
 /// Table duration built up front (s): a 1.2 m profile at 20 km/h.
 const DEFAULT_DURATION_S: f64 = 0.25;
+
+/// Relative step of the logarithmic grid sample intervals are snapped to (see
+/// [`snap_interval_m`]): neighbouring grid intervals differ by a factor e^(5·10⁻⁵), so snapping
+/// moves an interval by at most ε = 2.5·10⁻⁵ of itself.
+///
+/// Why this size: the interval of a profile is derived from its x positions, (x_last −
+/// x_first)/(n − 1), so files of one trolley differ in the 5th digit (x read to ±0.01 mm over a
+/// 1.2 m record gives ±1.7·10⁻⁵; steps of 5 mm ± 0.01 mm each, a spread of about 7·10⁻⁵), and
+/// the interval itself is known no better than the trolley's odometer calibration (~10⁻³).
+/// With the heights kept, a relative change ε of the interval changes max |F| by about ε
+/// (median over demo welds at 40–300 km/h), 2.2·ε (95th percentile) and at worst 7·ε (40 km/h,
+/// a peak in the ringing after the weld; `snapping_moves_max_force_by_less_than_the_engine_error`).
+/// So snapping adds typically 0.003 % and at most 0.018 % to max |F|: less than the engine's own
+/// 0.02 % distance from the independent reference, far less than what the interval's own
+/// uncertainty does to the force, and three orders below the uncertainty of the track
+/// parameters (10–25 %). Jittered files then fall on a handful of grid intervals.
+pub const INTERVAL_GRID_STEP: f64 = 5e-5;
+/// The grid of [`snap_interval_m`] passes exactly through the field standard 5 mm.
+const INTERVAL_GRID_ANCHOR_M: f64 = 0.005;
+/// Default byte bound of the kernel cache of an engine built with [`Engine::new`] (CLI,
+/// benchmarks); the service shares one cache sized by `--cache-mb` among its engines.
+pub const DEFAULT_KERNEL_CACHE_BYTES: u64 = 64 << 20;
+
+/// The sample interval (m) the engine computes with: `dx_m` snapped to the logarithmic grid
+/// 5 mm · e^(k·[`INTERVAL_GRID_STEP`]), so intervals that agree within measurement precision
+/// share one set of kernels. Non-finite or non-positive values are returned as they are (the
+/// engine rejects them).
+pub fn snap_interval_m(dx_m: f64) -> f64 {
+    if !(dx_m.is_finite() && dx_m > 0.0) {
+        return dx_m;
+    }
+    let k = ((dx_m / INTERVAL_GRID_ANCHOR_M).ln() / INTERVAL_GRID_STEP).round();
+    if k == 0.0 {
+        // Exactly the anchor (no rounding through exp/ln): nominal 5 mm stays 0.005.
+        return INTERVAL_GRID_ANCHOR_M;
+    }
+    INTERVAL_GRID_ANCHOR_M * (k * INTERVAL_GRID_STEP).exp()
+}
+
+/// Size of a bounded cache: entries, their weight in bytes and the bound.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct CacheUsage {
+    /// Entries held.
+    pub entries: u64,
+    /// Bytes held (the sum of the entries' weights).
+    pub bytes: u64,
+    /// The configured bound (bytes).
+    pub capacity_bytes: u64,
+}
 
 /// Running direction over a profile: `forward` in increasing x, `reverse` the other way.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -127,6 +177,72 @@ struct Kernel {
     d: Vec<Complex64>,
 }
 
+impl Kernel {
+    /// Heap and inline bytes of this kernel (the FFT plans are shared by the planner).
+    fn bytes(&self) -> u64 {
+        let spectra = (self.g.capacity() + self.d.capacity()) * std::mem::size_of::<Complex64>();
+        (spectra + std::mem::size_of::<Self>() + std::mem::size_of::<KernelKey>() + 64) as u64
+    }
+}
+
+/// Kernel key: parameter set ([`ModelParams::cache_key`]), interval and speed bits, FFT size.
+type KernelKey = ([u64; 9], u64, u64, usize);
+
+/// Weighs kernels by their bytes.
+#[derive(Clone, Copy, Debug)]
+struct KernelWeighter;
+
+impl Weighter<KernelKey, Arc<Kernel>> for KernelWeighter {
+    fn weight(&self, _key: &KernelKey, k: &Arc<Kernel>) -> u64 {
+        k.bytes()
+    }
+}
+
+/// The kernels of one or more engines (shared by every parameter set of a service), bounded
+/// in bytes with quick_cache's CLOCK-Pro eviction, and the FFT planner they are built with.
+pub struct KernelCache {
+    map: Cache<KernelKey, Arc<Kernel>, KernelWeighter>,
+    planner: Mutex<FftPlanner<f64>>,
+    capacity: u64,
+}
+
+impl fmt::Debug for KernelCache {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("KernelCache")
+            .field("usage", &self.usage())
+            .finish()
+    }
+}
+
+impl KernelCache {
+    /// An empty cache holding at most `capacity_bytes` of kernels.
+    pub fn new(capacity_bytes: u64) -> Self {
+        // A 1.2 m weld at 5 mm has kernels of 16–32 kB; the estimate only sizes the shards
+        // (quick_cache keeps ≥ 32 per shard, so small caches get one shard and can hold
+        // kernels up to almost their whole bound).
+        let estimated = (capacity_bytes / (32 << 10)).max(1) as usize;
+        Self {
+            map: Cache::with_weighter(estimated, capacity_bytes, KernelWeighter),
+            planner: Mutex::new(FftPlanner::new()),
+            capacity: capacity_bytes,
+        }
+    }
+
+    /// Entries, bytes and bound of the cache now.
+    pub fn usage(&self) -> CacheUsage {
+        CacheUsage {
+            entries: self.map.len() as u64,
+            bytes: self.map.weight(),
+            capacity_bytes: self.capacity,
+        }
+    }
+
+    /// Drops every kernel.
+    pub fn clear(&self) {
+        self.map.clear();
+    }
+}
+
 impl fmt::Debug for Kernel {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Kernel")
@@ -140,10 +256,10 @@ impl fmt::Debug for Kernel {
 /// The model for one parameter set, with its cached responses. Share it in an `Arc`.
 pub struct Engine {
     params: ModelParams,
+    key: [u64; 9],
     transfer: Transfer,
     ramp: RwLock<Arc<RampResponse>>,
-    kernels: Mutex<HashMap<(u64, u64, usize), Arc<Kernel>>>,
-    planner: Mutex<FftPlanner<f64>>,
+    kernels: Arc<KernelCache>,
 }
 
 impl fmt::Debug for Engine {
@@ -155,18 +271,51 @@ impl fmt::Debug for Engine {
 }
 
 impl Engine {
-    /// Validates the parameters and tabulates the ramp responses.
+    /// Validates the parameters and tabulates the ramp responses; kernels go to a cache of
+    /// its own bounded by [`DEFAULT_KERNEL_CACHE_BYTES`].
     pub fn new(params: ModelParams) -> Result<Self, ModelError> {
+        Self::with_kernel_cache(
+            params,
+            Arc::new(KernelCache::new(DEFAULT_KERNEL_CACHE_BYTES)),
+        )
+    }
+
+    /// Like [`Engine::new`], keeping kernels in `kernels` (shared with other engines; keys
+    /// carry the parameter set).
+    pub fn with_kernel_cache(
+        params: ModelParams,
+        kernels: Arc<KernelCache>,
+    ) -> Result<Self, ModelError> {
         params.validate()?;
         let transfer = Transfer::new(&params);
         let ramp = RampResponse::compute(&transfer, DEFAULT_DURATION_S);
         Ok(Self {
+            key: params.cache_key(),
             params,
             transfer,
             ramp: RwLock::new(Arc::new(ramp)),
-            kernels: Mutex::new(HashMap::new()),
-            planner: Mutex::new(FftPlanner::new()),
+            kernels,
         })
+    }
+
+    /// Bytes this engine holds itself (its ramp tables, which grow for long overpasses;
+    /// kernels are counted by their [`KernelCache`]).
+    pub fn memory_bytes(&self) -> u64 {
+        let duration = self
+            .ramp
+            .read()
+            .unwrap_or_else(|e| e.into_inner())
+            .duration_s();
+        // Four tables of f64 of duration/TABLE_DT_S + 4 samples each (see RampResponse).
+        let samples = (duration / super::response::TABLE_DT_S).ceil() as u64 + 4;
+        4 * 8 * samples
+            + std::mem::size_of::<Self>() as u64
+            + std::mem::size_of::<Transfer>() as u64
+    }
+
+    /// The kernel cache this engine uses.
+    pub fn kernel_cache(&self) -> &Arc<KernelCache> {
+        &self.kernels
     }
 
     /// The parameters of this engine.
@@ -198,20 +347,31 @@ impl Engine {
 
     /// Kernel for spacing `dx_m` at speed `v` with FFT length `size` (see [`fft_size`]).
     fn kernel(&self, dx_m: f64, v: f64, size: usize) -> Arc<Kernel> {
-        let key = (dx_m.to_bits(), v.to_bits(), size);
-        {
-            let map = self.kernels.lock().unwrap_or_else(|e| e.into_inner());
-            if let Some(k) = map.get(&key) {
-                return Arc::clone(k);
-            }
+        let key = (self.key, dx_m.to_bits(), v.to_bits(), size);
+        // One thread builds a missing kernel; others asking for it wait for that one.
+        let built: Result<Arc<Kernel>, std::convert::Infallible> = self
+            .kernels
+            .map
+            .get_or_insert_with(&key, || Ok(self.build_kernel(dx_m, v, size)));
+        match built {
+            Ok(k) => k,
+            Err(never) => match never {},
         }
+    }
+
+    /// Samples and transforms the unit-ramp responses for one (Δx, V, size).
+    fn build_kernel(&self, dx_m: f64, v: f64, size: usize) -> Arc<Kernel> {
         let tau = dx_m / v;
         // Sub-steps no longer than MAX_SUBSTEP_S (the tolerance guards against 3.0000001 → 4).
         let q = ((tau / MAX_SUBSTEP_S - 1e-9).ceil() as usize).max(1);
         let half = size / 2;
         let ramp = self.ramp(half as f64 * tau);
         let (fft, ifft) = {
-            let mut planner = self.planner.lock().unwrap_or_else(|e| e.into_inner());
+            let mut planner = self
+                .kernels
+                .planner
+                .lock()
+                .unwrap_or_else(|e| e.into_inner());
             (
                 planner.plan_fft_forward(size),
                 planner.plan_fft_inverse(size),
@@ -233,7 +393,7 @@ impl Engine {
             fft.process_with_scratch(gr, &mut scratch);
             fft.process_with_scratch(dr, &mut scratch);
         }
-        let k = Arc::new(Kernel {
+        Arc::new(Kernel {
             tau,
             q,
             size,
@@ -241,10 +401,7 @@ impl Engine {
             ifft,
             g,
             d,
-        });
-        let mut map = self.kernels.lock().unwrap_or_else(|e| e.into_inner());
-        map.insert(key, Arc::clone(&k));
-        k
+        })
     }
 
     /// Force extremes for one excitation (heights in m at spacing `dx_m`) passed at `v` m/s.
@@ -271,8 +428,19 @@ impl Engine {
 
     /// Force extremes of one or two excitations of equal length (heights in m, spacing
     /// `dx_m`) at each speed (m/s): `[speed][excitation]`. The excitations' spectrum is
-    /// computed once and serves every speed.
+    /// computed once and serves every speed. The spacing is snapped with
+    /// [`snap_interval_m`] (slopes, kernels and times all use the snapped value).
     pub fn force_summaries(
+        &self,
+        zs: &[&[f64]],
+        dx_m: f64,
+        speeds_mps: &[f64],
+    ) -> Result<Vec<Vec<ForceSummary>>, ModelError> {
+        self.summaries_at(zs, snap_interval_m(dx_m), speeds_mps)
+    }
+
+    /// [`Engine::force_summaries`] at exactly `dx_m` (not snapped).
+    fn summaries_at(
         &self,
         zs: &[&[f64]],
         dx_m: f64,
@@ -359,7 +527,8 @@ impl Engine {
         n.ok_or_else(|| ModelError::Input("no excitation given".into()))
     }
 
-    /// Force, wheel, rail and excitation histories at `points` instants over [0, L/V].
+    /// Force, wheel, rail and excitation histories at `points` instants over [0, L/V], with
+    /// the spacing snapped like [`Engine::force_summaries`] (so both agree).
     pub fn time_history(
         &self,
         z_m: &[f64],
@@ -367,6 +536,7 @@ impl Engine {
         v: f64,
         points: usize,
     ) -> Result<TimeHistory, ModelError> {
+        let dx_m = snap_interval_m(dx_m);
         let n = self.check(std::iter::once(z_m.len()), dx_m, v)?;
         let tau = dx_m / v;
         let end = (n - 1) as f64 * tau;
@@ -830,6 +1000,142 @@ mod tests {
         let mut p = ModelParams::default();
         p.vehicle.wheel_mass_kg = -1.0;
         assert!(Engine::new(p).is_err());
+    }
+
+    /// A weld-like excitation (m) at spacing `dx_m`: a 0.3 mm dip with a kink and ripple.
+    fn weld(dx_m: f64, n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|i| {
+                let x = (i as f64 - (n / 2) as f64) * dx_m;
+                -3e-4 * (-(x / 0.015).powi(2)).exp()
+                    + 4e-4 * (x / 0.2).clamp(-1.0, 0.0)
+                    + 1e-5 * (i as f64 * 0.9).sin()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn snapping_keeps_5_mm_and_moves_any_interval_by_at_most_2_5e_5() {
+        assert_eq!(snap_interval_m(0.005), 0.005);
+        let mut last = 0.0;
+        for i in 0..=20_000 {
+            // 0.5–50 mm, the accepted range, on a grid finer than the snapping grid.
+            let dx = 5e-4 * (i as f64 * 100f64.ln() / 20_000.0).exp();
+            let s = snap_interval_m(dx);
+            assert!((s / dx - 1.0).abs() <= 2.5001e-5, "{dx} -> {s}");
+            assert_eq!(snap_interval_m(s), s, "snapping is idempotent at {dx}");
+            assert!(s >= last, "snapping is monotone at {dx}");
+            last = s;
+        }
+        assert!(snap_interval_m(f64::NAN).is_nan());
+        assert_eq!(snap_interval_m(-1.0), -1.0);
+        assert_eq!(snap_interval_m(0.0), 0.0);
+    }
+
+    #[test]
+    fn snapping_moves_max_force_by_less_than_the_engine_error() {
+        // The largest move snapping makes (half a grid step, ε) on 200 synthetic welds of the
+        // demo network (smoothed like the analysis does) at 40–300 km/h.
+        let e = engine();
+        let eps = (0.5 * INTERVAL_GRID_STEP).exp_m1();
+        let kmh = [40.0, 80.0, 140.0, 200.0, 300.0];
+        let speeds: Vec<f64> = kmh.iter().map(|k| k / 3.6).collect();
+        let mut g = crate::synth::WeldGenerator::new(8);
+        let mut worst = [0.0f64; 5];
+        let mut all = Vec::new();
+        for _ in 0..200 {
+            let p = g.next_profile();
+            let z: Vec<f64> = crate::geometry::smooth(&p.z_mm, 5)
+                .iter()
+                .map(|z| z * 1e-3)
+                .collect();
+            let dx = p.dx_mm * 1e-3;
+            let a = e.summaries_at(&[&z], dx, &speeds).unwrap();
+            let b = e.summaries_at(&[&z], dx * (1.0 + eps), &speeds).unwrap();
+            for (w, (sa, sb)) in worst.iter_mut().zip(a.iter().zip(&b)) {
+                let fa = sa[0].max_n.abs().max(sa[0].min_n.abs());
+                let fb = sb[0].max_n.abs().max(sb[0].min_n.abs());
+                *w = w.max((fb / fa - 1.0).abs());
+                all.push((fb / fa - 1.0).abs() / eps);
+            }
+        }
+        all.sort_by(f64::total_cmp);
+        // Measured: max |F| moves by about 1·ε (median), 2.2·ε (95th percentile) and at worst
+        // 7·ε (40 km/h, where the peak lies in the ringing after the weld): at most 1.8e-4.
+        for (k, w) in kmh.iter().zip(worst) {
+            assert!(w < 2e-4, "{k} km/h: max |F| moved by {w:e}");
+        }
+        let median = all[all.len() / 2];
+        assert!(median < 1.5, "median sensitivity {median}");
+    }
+
+    #[test]
+    fn snapped_results_are_those_of_the_snapped_interval() {
+        let e = engine();
+        let z = weld(0.005, 241);
+        let dx = 0.005 * (1.0 + 1e-5);
+        let got = e.force_summary(&z, dx, 30.0).unwrap();
+        let exact = e.summaries_at(&[&z], snap_interval_m(dx), &[30.0]).unwrap()[0][0];
+        assert_eq!(got, exact);
+        // The history uses the same interval: its duration is (n − 1)·snapped dx / V.
+        let h = e.time_history(&z, dx, 30.0, 11).unwrap();
+        let end = h.t_s.last().copied().unwrap();
+        assert!((end - 240.0 * 0.005 / 30.0).abs() < 1e-15, "{end}");
+    }
+
+    #[test]
+    fn jittered_intervals_share_kernels() {
+        let e = engine();
+        let speeds = [40.0 / 3.6, 140.0 / 3.6, 300.0 / 3.6];
+        // Derived intervals of 5 mm ± 0.01 mm steps over 240 steps spread by ~7e-5: at most
+        // four grid cells of 5e-5.
+        for i in 0..50 {
+            let dx = 0.005 * (1.0 + 7e-5 * ((i as f64 * 0.77).sin()));
+            let z = weld(dx, 241);
+            e.force_summaries(&[&z], dx, &speeds).unwrap();
+        }
+        let u = e.kernel_cache().usage();
+        assert!(u.entries <= 4 * speeds.len() as u64, "{u:?}");
+    }
+
+    #[test]
+    fn the_kernel_cache_stays_within_its_bound_and_eviction_changes_no_number() {
+        let small = Arc::new(KernelCache::new(600 << 10));
+        let e = Engine::with_kernel_cache(ModelParams::default(), Arc::clone(&small)).unwrap();
+        let big = engine();
+        let speeds = [40.0 / 3.6, 140.0 / 3.6];
+        for i in 0..40 {
+            let dx = 0.002 + 1e-5 * i as f64;
+            let z = weld(dx, 401);
+            let a = e.force_summaries(&[&z], dx, &speeds).unwrap();
+            let b = big.force_summaries(&[&z], dx, &speeds).unwrap();
+            assert_eq!(a, b);
+            let u = small.usage();
+            assert!(u.bytes <= u.capacity_bytes, "{u:?}");
+        }
+        assert!(small.usage().entries > 0);
+        assert_eq!(big.kernel_cache().usage().entries, 80);
+        // Kernels are keyed by parameter set: two engines share one cache without mixing.
+        let mut p = ModelParams::default();
+        p.track.support_stiffness_n_per_m2 *= 2.0;
+        let other = Engine::with_kernel_cache(p, Arc::clone(big.kernel_cache())).unwrap();
+        let z = weld(0.005, 241);
+        let alone = Engine::new(p).unwrap();
+        assert_eq!(
+            other.force_summary(&z, 0.005, 30.0).unwrap(),
+            alone.force_summary(&z, 0.005, 30.0).unwrap()
+        );
+    }
+
+    #[test]
+    fn memory_bytes_counts_the_tables_and_grows_with_them() {
+        let e = engine();
+        let before = e.memory_bytes();
+        // 0.25 s of four f64 tables at 4 µs: about 2 MB.
+        assert!((1_900_000..2_200_000).contains(&before), "{before}");
+        let z: Vec<f64> = (0..1001).map(|i| 1e-4 * (i as f64 * 0.05).sin()).collect();
+        e.force_summary(&z, 0.005, 10.0 / 3.6).unwrap();
+        assert!(e.memory_bytes() > 4 * before);
     }
 
     #[test]

@@ -7,7 +7,8 @@ mod response;
 mod transfer;
 
 pub use engine::{
-    low_frequency_peak_hz, pulse_force_spectrum, Direction, Engine, ForceSummary, ModelError,
-    TimeHistory, MAX_SUBSTEP_S,
+    low_frequency_peak_hz, pulse_force_spectrum, snap_interval_m, CacheUsage, Direction, Engine,
+    ForceSummary, KernelCache, ModelError, TimeHistory, DEFAULT_KERNEL_CACHE_BYTES,
+    INTERVAL_GRID_STEP, MAX_SUBSTEP_S,
 };
 pub use params::{ModelParams, ParamError, RailPreset, TrackParams, VehicleParams};

@@ -451,25 +451,38 @@ pub async fn write_compact_forces<'a>(
                 )
             })
             .collect();
-        let mut qb = QueryBuilder::<Sqlite>::new(
-            "INSERT INTO measurement_forces (measurement_id, section_id, weld_id, measured_at, \
-             max_abs_inclination_mrad, forces) \
-             SELECT m.measurement_id, m.section_id, m.weld_id, m.measured_at, \
-             m.max_abs_inclination_mrad, v.column2 FROM (",
-        );
-        qb.push_values(blobs, |mut b, (id, blob)| {
-            b.push_bind(id).push_bind(blob);
-        });
-        // `WHERE true`: an upsert's SELECT with a join needs a WHERE to parse unambiguously.
-        qb.push(
-            ") AS v JOIN measurements m ON m.measurement_id = v.column1 WHERE true \
-             ON CONFLICT (measurement_id) DO UPDATE SET section_id = excluded.section_id, \
-             weld_id = excluded.weld_id, measured_at = excluded.measured_at, \
-             max_abs_inclination_mrad = excluded.max_abs_inclination_mrad, \
-             forces = excluded.forces",
-        );
-        qb.build().execute(&mut *conn).await?;
+        upsert_compact_forces(conn, &blobs).await?;
     }
+    Ok(())
+}
+
+/// Upserts the compact forces `blobs` (measurement id, encoded forces) with the measurement's
+/// metadata in one statement; ids must be distinct (one upsert may not touch a row twice).
+pub(crate) async fn upsert_compact_forces(
+    conn: &mut SqliteConnection,
+    blobs: &[(&str, Vec<u8>)],
+) -> Result<(), StoreError> {
+    if blobs.is_empty() {
+        return Ok(());
+    }
+    let mut qb = QueryBuilder::<Sqlite>::new(
+        "INSERT INTO measurement_forces (measurement_id, section_id, weld_id, measured_at, \
+         max_abs_inclination_mrad, forces) \
+         SELECT m.measurement_id, m.section_id, m.weld_id, m.measured_at, \
+         m.max_abs_inclination_mrad, v.column2 FROM (",
+    );
+    qb.push_values(blobs, |mut b, (id, blob)| {
+        b.push_bind(*id).push_bind(blob.as_slice());
+    });
+    // `WHERE true`: an upsert's SELECT with a join needs a WHERE to parse unambiguously.
+    qb.push(
+        ") AS v JOIN measurements m ON m.measurement_id = v.column1 WHERE true \
+         ON CONFLICT (measurement_id) DO UPDATE SET section_id = excluded.section_id, \
+         weld_id = excluded.weld_id, measured_at = excluded.measured_at, \
+         max_abs_inclination_mrad = excluded.max_abs_inclination_mrad, \
+         forces = excluded.forces",
+    );
+    qb.build().execute(&mut *conn).await?;
     Ok(())
 }
 

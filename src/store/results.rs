@@ -4,6 +4,7 @@ use super::StoreError;
 use crate::analysis::{SpeedResult, WeldAnalysis};
 use crate::model::Direction;
 use sqlx::{QueryBuilder, Sqlite, SqliteConnection};
+use std::collections::HashMap;
 
 /// Rows per multi-row upsert (13 columns each).
 const UPSERT_CHUNK: usize = 200;
@@ -36,45 +37,76 @@ pub struct Computed {
     pub analysis: WeldAnalysis,
 }
 
+/// Measurements per multi-row compact-form upsert (2 bound values each).
+const COMPACT_CHUNK: usize = 500;
+
+/// Measurements per multi-row metrics update (6 bound values each).
+const UPDATE_CHUNK: usize = 500;
+
 /// Writes the results of computed measurements: deletes rows of speeds no longer in the
 /// set, upserts the new ones and updates the measurements' metrics, all on `conn`
-/// (the caller's transaction, which also records job completion).
+/// (the caller's transaction, which also records job completion). Set-based: a few
+/// statements per few hundred measurements, not a few per measurement.
 pub async fn write(
     conn: &mut SqliteConnection,
     items: &[&Computed],
     computed_at: &str,
 ) -> Result<(), StoreError> {
+    // Measurements computed at the same speeds (nearly always all of them) share one DELETE.
+    let mut by_speeds: HashMap<Vec<u64>, Vec<&str>> = HashMap::new();
     for c in items {
-        let mut speeds: Vec<f64> = c.analysis.results.iter().map(|r| r.speed_kmh).collect();
-        speeds.dedup();
-        let mut qb = QueryBuilder::<Sqlite>::new("DELETE FROM results WHERE measurement_id = ");
-        qb.push_bind(c.measurement_id.as_str());
-        qb.push(" AND speed_kmh NOT IN (");
-        let mut sep = qb.separated(", ");
-        for s in &speeds {
-            sep.push_bind(*s);
-        }
-        qb.push(")");
-        qb.build().execute(&mut *conn).await?;
-
-        let line_qi = c
+        let mut speeds: Vec<u64> = c
             .analysis
             .results
             .iter()
-            .find(|r| r.speed_kmh == c.line_speed_kmh)
-            .map(|r| r.qi);
-        sqlx::query(
-            "UPDATE measurements SET max_abs_inclination_mrad = ?, max_abs_inclination_25mm_mrad = ?, \
-             line_speed_kmh = ?, line_speed_qi = ?, computed_at = ? WHERE measurement_id = ?",
-        )
-        .bind(c.analysis.max_abs_inclination_mrad)
-        .bind(c.analysis.max_abs_inclination_25mm_mrad)
-        .bind(c.line_speed_kmh)
-        .bind(line_qi)
-        .bind(computed_at)
-        .bind(c.measurement_id.as_str())
-        .execute(&mut *conn)
-        .await?;
+            .map(|r| r.speed_kmh.to_bits())
+            .collect();
+        speeds.sort_unstable();
+        speeds.dedup();
+        by_speeds
+            .entry(speeds)
+            .or_default()
+            .push(c.measurement_id.as_str());
+    }
+    for (speeds, ids) in &by_speeds {
+        for ids in ids.chunks(UPDATE_CHUNK) {
+            let mut qb =
+                QueryBuilder::<Sqlite>::new("DELETE FROM results WHERE measurement_id IN (");
+            let mut sep = qb.separated(", ");
+            for id in ids {
+                sep.push_bind(*id);
+            }
+            qb.push(") AND speed_kmh NOT IN (");
+            let mut sep = qb.separated(", ");
+            for s in speeds {
+                sep.push_bind(f64::from_bits(*s));
+            }
+            qb.push(")");
+            qb.build().execute(&mut *conn).await?;
+        }
+    }
+    for chunk in items.chunks(UPDATE_CHUNK) {
+        let mut qb = QueryBuilder::<Sqlite>::new(
+            "UPDATE measurements SET max_abs_inclination_mrad = v.column2, \
+             max_abs_inclination_25mm_mrad = v.column3, line_speed_kmh = v.column4, \
+             line_speed_qi = v.column5, computed_at = v.column6 FROM (",
+        );
+        qb.push_values(chunk, |mut b, c| {
+            let line_qi = c
+                .analysis
+                .results
+                .iter()
+                .find(|r| r.speed_kmh == c.line_speed_kmh)
+                .map(|r| r.qi);
+            b.push_bind(c.measurement_id.as_str())
+                .push_bind(c.analysis.max_abs_inclination_mrad)
+                .push_bind(c.analysis.max_abs_inclination_25mm_mrad)
+                .push_bind(c.line_speed_kmh)
+                .push_bind(line_qi)
+                .push_bind(computed_at);
+        });
+        qb.push(") AS v WHERE measurements.measurement_id = v.column1");
+        qb.build().execute(&mut *conn).await?;
     }
     let rows: Vec<(&str, &SpeedResult)> = items
         .iter()
@@ -116,8 +148,52 @@ pub async fn write(
         );
         qb.build().execute(&mut *conn).await?;
     }
-    super::population::write_compact_forces(conn, items.iter().map(|c| c.measurement_id.as_str()))
-        .await?;
+    write_compact(conn, items).await?;
+    Ok(())
+}
+
+/// The compact form of one measurement's results, as
+/// [`super::population::write_compact_forces`] derives it from the stored rows: ordered by
+/// speed, then forward before reverse.
+pub fn compact_forces(c: &Computed) -> Vec<super::population::CompactForce> {
+    let mut v: Vec<super::population::CompactForce> = c
+        .analysis
+        .results
+        .iter()
+        .map(|r| {
+            (
+                r.speed_kmh,
+                r.direction == Direction::Forward,
+                r.max_abs_force_kn,
+            )
+        })
+        .collect();
+    // `!forward`: false (forward) sorts first, as 'forward' < 'reverse' in SQL.
+    v.sort_by(|a, b| a.0.total_cmp(&b.0).then((!a.1).cmp(&!b.1)));
+    v
+}
+
+/// Upserts the compact form of `items` from memory, on the transaction that has just
+/// written their results. The same rows as [`super::population::write_compact_forces`]
+/// writes by reading those results back (a test checks they agree), without the read: it
+/// was a third of the commit time of a chunk of results.
+async fn write_compact(conn: &mut SqliteConnection, items: &[&Computed]) -> Result<(), StoreError> {
+    // One upsert may not touch a row twice; the caller writes each measurement once, but
+    // keep the guarantee local.
+    let mut seen = std::collections::HashSet::new();
+    let blobs: Vec<(&str, Vec<u8>)> = items
+        .iter()
+        .filter(|c| seen.insert(c.measurement_id.as_str()))
+        .map(|c| {
+            (
+                c.measurement_id.as_str(),
+                super::population::encode_forces(&compact_forces(c)),
+            )
+        })
+        .collect();
+    for chunk in blobs.chunks(COMPACT_CHUNK) {
+        super::population::upsert_compact_forces(conn, chunk).await?;
+    }
     Ok(())
 }
 

@@ -169,15 +169,41 @@ pub async fn list(pool: &SqlitePool) -> Result<Vec<TokenInfo>, StoreError> {
     rows.into_iter().map(TokenRow::info).collect()
 }
 
-/// Revokes a token; `false` when no unrevoked token has that id.
+/// Revokes a token and ends its dashboard sessions in the same transaction; `false` when no
+/// unrevoked token has that id.
 pub async fn revoke(pool: &SqlitePool, token_id: &str) -> Result<bool, StoreError> {
+    let mut tx = super::begin_write(pool).await?;
     let r =
         sqlx::query("UPDATE tokens SET revoked_at = ? WHERE token_id = ? AND revoked_at IS NULL")
             .bind(now_text())
             .bind(token_id)
-            .execute(pool)
+            .execute(&mut *tx)
             .await?;
+    // Also when the token was revoked already: a session must never outlive its token.
+    super::sessions::revoke_for_token(&mut *tx, token_id).await?;
+    tx.commit().await?;
     Ok(r.rows_affected() == 1)
+}
+
+/// The description of an unrevoked token by its public id (the one-time sign-in link keeps
+/// only the id, not the secret).
+pub async fn active_by_id(
+    pool: &SqlitePool,
+    token_id: &str,
+) -> Result<Option<TokenInfo>, StoreError> {
+    let row: Option<TokenRow> = sqlx::query_as(
+        "SELECT token_id, name, scope, token_sha256, created_at, revoked_at FROM tokens \
+         WHERE token_id = ? AND revoked_at IS NULL",
+    )
+    .bind(token_id)
+    .fetch_optional(pool)
+    .await?;
+    row.map(TokenRow::info).transpose()
+}
+
+/// The public id of a well-shaped token string (`wf_<id>_<secret>`), without checking it.
+pub fn public_id(token: &str) -> Option<&str> {
+    token_id_of(token)
 }
 
 #[cfg(test)]

@@ -604,3 +604,46 @@ pub fn cli_token(db: &std::path::Path, scope: &str) -> String {
     );
     String::from_utf8_lossy(&out.stdout).trim().to_string()
 }
+
+/// A service on a real TCP socket (127.0.0.1, port 0) behind the production edge
+/// ([`weldforce::api::server::serve_listener`]: timeouts, connection and upload caps).
+pub struct LiveApp {
+    /// The service (state, router, tokens) it serves.
+    pub app: App,
+    /// Where it listens.
+    pub addr: SocketAddr,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    /// The accept loop; it ends after [`LiveApp::shutdown`] once every connection has closed.
+    pub server: tokio::task::JoinHandle<()>,
+}
+
+impl LiveApp {
+    /// Starts a service with the test configuration adjusted by `adjust`.
+    pub async fn start(adjust: impl FnOnce(&mut ServiceConfig)) -> LiveApp {
+        let app = App::with(adjust).await;
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        let server = tokio::spawn(api::server::serve_listener(
+            listener,
+            app.app.clone(),
+            app.state.config.edge.clone(),
+            async move {
+                let _ = rx.await;
+            },
+        ));
+        LiveApp {
+            app,
+            addr,
+            stop: Some(tx),
+            server,
+        }
+    }
+
+    /// Signals a graceful shutdown (stop accepting, drain); await [`LiveApp::server`] to see it end.
+    pub fn shutdown(&mut self) {
+        if let Some(tx) = self.stop.take() {
+            let _ = tx.send(());
+        }
+    }
+}
