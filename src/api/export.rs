@@ -12,7 +12,7 @@
 
 use super::validate::clip;
 use super::{ApiQuery, AppError, AppState, FieldError, RequireRead};
-use crate::dashboard::queries::{
+use crate::store::views::{
     export_page, unknown_sections, ExportCursor, ExportMeasurement, ExportResult, ExportScope,
 };
 use axum::body::{Body, Bytes};

@@ -188,6 +188,26 @@ impl AppState {
     }
 }
 
+/// The workers' share of the state: pool, compute, queue wake-up, their settings, and the
+/// metrics counter of computations.
+impl From<&AppState> for crate::jobs::WorkerContext {
+    fn from(state: &AppState) -> Self {
+        let metrics = Arc::clone(&state.metrics);
+        Self {
+            db: state.db.clone(),
+            compute: Arc::clone(&state.compute),
+            queue_notify: Arc::clone(&state.queue_notify),
+            settings: Arc::new(crate::jobs::WorkerSettings {
+                lease_secs: state.config.lease_secs,
+                max_attempts: state.config.max_attempts,
+                claim_batch: state.config.claim_batch,
+                speeds_kmh: state.config.speeds_kmh.clone(),
+            }),
+            on_computed: Arc::new(move |secs, ok| metrics.observe_computation(secs, ok)),
+        }
+    }
+}
+
 /// For tests in any file: a state over a fresh migrated database at `db_path`
 /// (default configuration, 2 compute threads, no workers running).
 pub async fn test_state(db_path: &Path) -> Result<AppState, crate::store::StoreError> {

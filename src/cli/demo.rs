@@ -169,7 +169,7 @@ async fn report_progress(state: AppState) {
     let mut last = -1;
     loop {
         tokio::time::sleep(Duration::from_secs(2)).await;
-        let Ok(p) = crate::dashboard::queries::progress(&state.db).await else {
+        let Ok(p) = crate::store::views::progress(&state.db).await else {
             continue;
         };
         if p.computed != last {

@@ -12,7 +12,6 @@
 
 pub mod html;
 mod pages;
-pub mod queries;
 pub mod svg;
 
 use crate::api::auth::session_cookie;

@@ -3,7 +3,6 @@
 use super::html::{
     self, cards, figure, flags, num, page, pct, qi_cell, section_href, weld_href, NavItem, BASE,
 };
-use super::queries::{self, PopulationRow};
 use super::svg::{colour, escape, Chart, LegendPos, Mark, Series};
 use super::{html_response, reader, PageError};
 use crate::analysis::History;
@@ -16,6 +15,7 @@ use crate::stats::{
     PopulationStatistics, QuantityStats, RunDirection, StatsOptions,
 };
 use crate::store;
+use crate::store::views::{self as queries, PopulationRow};
 use crate::store::welds::{WeldQuery, WeldSort};
 use axum::extract::{OriginalUri, Path, Query, State};
 use axum::http::{HeaderMap, StatusCode};
@@ -30,8 +30,6 @@ const WORST: i64 = 15;
 const HISTORY_POINTS: usize = 1500;
 /// Most points drawn in one scatter chart (the fits use every weld).
 const MAX_SCATTER_POINTS: usize = 2000;
-/// Welds with results a population needs before its own γ feeds the forecast (as the API).
-const MIN_WELDS_FOR_GAMMA: usize = 30;
 
 type Pairs = Result<Query<Vec<(String, String)>>, axum::extract::rejection::QueryRejection>;
 
@@ -355,10 +353,11 @@ fn forecast_block(
     speeds.retain(|v| v.is_finite() && (5.0..=500.0).contains(v));
     speeds.sort_by(f64::total_cmp);
     speeds.dedup();
-    let (gamma, source) = match net.pooled_gamma_for_forecast(MIN_WELDS_FOR_GAMMA) {
-        Some(g) => (g, GammaSource::NetworkPooledFit),
-        None => (PAPER_GAMMA, GammaSource::PaperDefault),
-    };
+    let (gamma, source) =
+        match net.pooled_gamma_for_forecast(crate::stats::MIN_WELDS_FOR_NETWORK_GAMMA) {
+            Some(g) => (g, GammaSource::NetworkPooledFit),
+            None => (PAPER_GAMMA, GammaSource::PaperDefault),
+        };
     let dispersion = match sum.sd {
         Some(sd) if sd > 0.0 => Dispersion::Sd(sd),
         _ => Dispersion::Table2Cov,

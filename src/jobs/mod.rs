@@ -10,6 +10,9 @@ mod worker;
 
 pub use worker::{start_workers, WorkerHandle};
 
+use sqlx::SqlitePool;
+use tokio::sync::Notify;
+
 use crate::analysis::{AnalysisConfig, AnalysisError, WeldAnalysis};
 use crate::geometry::Profile;
 use crate::model::{CacheUsage, Engine, KernelCache, ModelError, ModelParams};
@@ -23,6 +26,47 @@ pub const DEFAULT_COMPUTE_CACHE_BYTES: u64 = 224 << 20;
 /// Share of the compute caches' bound given to engines (their ramp tables, 2 MB for
 /// ordinary welds, more for long overpasses at low speed); the rest holds kernels.
 const ENGINE_SHARE: f64 = 0.3;
+
+/// Settings of the workers (from the service configuration).
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorkerSettings {
+    /// Lease of a claimed task (seconds); extended while computing.
+    pub lease_secs: u64,
+    /// Attempts before a task is marked failed.
+    pub max_attempts: u32,
+    /// Tasks one worker claims at a time.
+    pub claim_batch: usize,
+    /// Speeds computed for every weld (km/h), besides its section's line speed.
+    pub speeds_kmh: Vec<f64>,
+}
+
+/// Observer of each finished computation: its duration (s) and whether it succeeded.
+pub type ComputationObserver = Arc<dyn Fn(f64, bool) + Send + Sync>;
+
+/// What the workers need, handed down by the layer above (the workers know no HTTP and no
+/// application state).
+#[derive(Clone)]
+pub struct WorkerContext {
+    /// The SQLite pool (the writer task opens its own connection with the same options).
+    pub db: SqlitePool,
+    /// The compute pool and the engine cache.
+    pub compute: Arc<Compute>,
+    /// Woken when new tasks are queued, so idle workers claim at once.
+    pub queue_notify: Arc<Notify>,
+    /// Leases, attempts, claim size and speeds.
+    pub settings: Arc<WorkerSettings>,
+    /// Called once per computed measurement (the service counts them for `/metrics`).
+    pub on_computed: ComputationObserver,
+}
+
+impl std::fmt::Debug for WorkerContext {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("WorkerContext")
+            .field("compute", &self.compute)
+            .field("settings", &self.settings)
+            .finish_non_exhaustive()
+    }
+}
 
 /// A computation that could not run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -13,7 +13,7 @@
 
 use super::queue::{self, Claimed, Outcome};
 use super::ComputeError;
-use crate::api::AppState;
+use super::WorkerContext;
 use crate::geometry::Profile;
 use crate::store::measurements::{self, ComputeInput};
 use crate::store::results::Computed;
@@ -45,7 +45,7 @@ pub struct WorkerHandle {
     loops: Vec<JoinHandle<()>>,
     writer: JoinHandle<()>,
     owner_prefix: String,
-    state: AppState,
+    state: WorkerContext,
 }
 
 impl WorkerHandle {
@@ -76,7 +76,8 @@ impl WorkerHandle {
 
 /// Starts the claim loops, their writer and the reaper. Two claim loops per compute thread
 /// keep the pool busy while another chunk is being written.
-pub fn start_workers(state: &AppState) -> WorkerHandle {
+pub fn start_workers(context: impl Into<WorkerContext>) -> WorkerHandle {
+    let state = &context.into();
     let (stop, stop_rx) = watch::channel(false);
     let owner_prefix = format!("{}-", crate::store::random_hex(6));
     let n_loops = (state.compute.threads() * 2).max(2);
@@ -105,10 +106,10 @@ pub fn start_workers(state: &AppState) -> WorkerHandle {
     }
 }
 
-async fn reaper(state: AppState, mut stop: watch::Receiver<bool>) {
-    let every = Duration::from_secs((state.config.lease_secs / 2).max(1));
+async fn reaper(state: WorkerContext, mut stop: watch::Receiver<bool>) {
+    let every = Duration::from_secs((state.settings.lease_secs / 2).max(1));
     loop {
-        match queue::reap(&state.db, state.config.max_attempts).await {
+        match queue::reap(&state.db, state.settings.max_attempts).await {
             Ok((0, 0)) => {}
             Ok((requeued, failed)) => {
                 tracing::warn!(requeued, failed, "expired leases reaped");
@@ -216,7 +217,7 @@ impl Writer {
 /// their commits need not wait for the disk: WAL + NORMAL stays consistent after a power
 /// loss and may only lose the latest commits, whose tasks are then still `running` and are
 /// recovered at the next start. Uploads (the data nobody can recompute) keep the pool's FULL.
-async fn connect(state: &AppState) -> Result<SqliteConnection, StoreError> {
+async fn connect(state: &WorkerContext) -> Result<SqliteConnection, StoreError> {
     let mut conn = SqliteConnection::connect_with(&state.db.connect_options()).await?;
     sqlx::query("PRAGMA synchronous = NORMAL")
         .execute(&mut conn)
@@ -230,7 +231,7 @@ async fn connect(state: &AppState) -> Result<SqliteConnection, StoreError> {
 
 /// Commits the claim loops' writes: whatever is queued when a transaction begins goes into
 /// it, and every request is answered after the commit. Ends when every loop has gone.
-async fn writer(state: AppState, mut rx: mpsc::Receiver<WriteOp>) {
+async fn writer(state: WorkerContext, mut rx: mpsc::Receiver<WriteOp>) {
     let gate = crate::store::write_gate(&state.db);
     let mut conn: Option<SqliteConnection> = None;
     let mut last_checkpoint = Instant::now();
@@ -258,7 +259,7 @@ async fn writer(state: AppState, mut rx: mpsc::Receiver<WriteOp>) {
         let r = match c {
             Ok(mut c) => {
                 let turn = gate.turn().await;
-                let r = commit(&mut c, &ops, state.config.max_attempts).await;
+                let r = commit(&mut c, &ops, state.settings.max_attempts).await;
                 drop(turn);
                 // A connection that failed may be broken: the next batch opens a new one.
                 if r.is_ok() {
@@ -375,12 +376,12 @@ fn answer(op: WriteOp, a: Result<Answer, String>) {
 }
 
 async fn claim_loop(
-    state: AppState,
+    state: WorkerContext,
     writer: Writer,
     owner: String,
     mut stop: watch::Receiver<bool>,
 ) {
-    let cfg = state.config.clone();
+    let cfg = state.settings.clone();
     // Tasks claimed with the previous chunk's commit.
     let mut in_hand: Vec<Claimed> = Vec::new();
     loop {
@@ -483,13 +484,13 @@ fn compute_one(
 /// Loads, computes and finishes one chunk; returns the next chunk, claimed in the same
 /// commit when `then_claim` asks for it.
 async fn process(
-    state: &AppState,
+    state: &WorkerContext,
     writer: &Writer,
     owner: &str,
     tasks: Vec<Claimed>,
     then_claim: Option<(usize, u64)>,
 ) -> Result<Vec<Claimed>, String> {
-    let cfg = &state.config;
+    let cfg = &state.settings;
     let ids: Vec<String> = tasks.iter().map(|t| t.measurement_id.clone()).collect();
     let loaded = measurements::load_for_compute(&state.db, &ids)
         .await
@@ -532,7 +533,7 @@ async fn process(
     match computed {
         Ok(list) => {
             for (id, (r, secs)) in list {
-                state.metrics.observe_computation(secs, r.is_ok());
+                (state.on_computed)(secs, r.is_ok());
                 by_id.insert(id, r.map_err(|e| e.to_string()));
             }
         }

@@ -18,7 +18,7 @@ pub use descriptive::{percentile, Summary};
 pub use fit::{GoodnessOfFit, HypothesisTest, ProbabilityPlot, TestResult};
 pub use forecast::{
     forecast, Dispersion, Forecast, ForecastError, ForecastInput, GammaSource, SpeedForecast,
-    PAPER_GAMMA, STATIC_WHEEL_LOAD_KN,
+    MIN_WELDS_FOR_NETWORK_GAMMA, PAPER_GAMMA, STATIC_WHEEL_LOAD_KN,
 };
 pub use lognormal::{Density, LognormalFit};
 pub use population::{

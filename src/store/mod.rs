@@ -9,6 +9,7 @@ pub mod results;
 pub mod sections;
 pub mod sessions;
 pub mod tokens;
+pub mod views;
 pub mod welds;
 
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};

@@ -1,9 +1,9 @@
-//! Read queries of the dashboard and the exports (schema: `migrations/0001_init.sql`).
+//! Read queries of the dashboard pages, the exports and the demo's progress (schema: `migrations/0001_init.sql`).
 //!
 //! "Latest measurement of a weld" is the one with the largest `measured_at`, ties broken by
 //! the largest `measurement_id`, the same rule as the maintenance list in `store::welds`.
 
-use crate::store::StoreError;
+use super::StoreError;
 use serde::Serialize;
 use sqlx::{QueryBuilder, Sqlite, SqlitePool};
 use std::collections::HashMap;

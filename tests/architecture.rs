@@ -1,0 +1,102 @@
+//! The layering of DESIGN.md ("The flow"), checked on the sources: a module may name
+//! (`crate::…`) only modules of its own layer or below. Unit tests (`#[cfg(test)]` to the
+//! end of a file) may use the synthetic generator and are not checked.
+//!
+//! Layers, bottom up: model, geometry → synth → analysis, stats → store → jobs → api,
+//! dashboard → cli. (api and dashboard are siblings; the shared HTTP state and its
+//! composition are issue 9's next step, so they are not yet checked against each other.)
+
+use std::path::{Path, PathBuf};
+
+fn layer(module: &str) -> Option<u8> {
+    Some(match module {
+        "model" | "geometry" => 0,
+        "synth" => 1,
+        "analysis" | "stats" => 2,
+        "store" => 3,
+        "jobs" => 4,
+        "api" | "dashboard" => 5,
+        "cli" => 6,
+        _ => return None,
+    })
+}
+
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).expect("src/ is readable").flatten() {
+        let p = entry.path();
+        if p.is_dir() {
+            rust_files(&p, out);
+        } else if p.extension().is_some_and(|e| e == "rs") {
+            out.push(p);
+        }
+    }
+}
+
+/// The top-level module a file under src/ belongs to (`src/jobs/worker.rs` → `jobs`).
+fn module_of(src: &Path, file: &Path) -> String {
+    let rel = file.strip_prefix(src).expect("under src/");
+    let first = rel.components().next().expect("a component");
+    first
+        .as_os_str()
+        .to_string_lossy()
+        .trim_end_matches(".rs")
+        .to_string()
+}
+
+/// Every `crate::NAME` in `code`.
+fn crate_refs(code: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut rest = code;
+    while let Some(i) = rest.find("crate::") {
+        let after = &rest[i + "crate::".len()..];
+        let ident = |s: &str| -> String {
+            s.trim_start()
+                .chars()
+                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                .collect()
+        };
+        if let Some(group) = after.strip_prefix('{') {
+            // `use crate::{a, b::c}`: the first name of each item.
+            let inner = group.split('}').next().unwrap_or("");
+            out.extend(inner.split(',').map(ident).filter(|n| !n.is_empty()));
+        } else {
+            let name = ident(after);
+            if !name.is_empty() {
+                out.push(name);
+            }
+        }
+        rest = after;
+    }
+    out
+}
+
+#[test]
+fn lower_layers_never_name_higher_ones() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    assert!(files.len() > 30, "found only {} source files", files.len());
+    let mut violations = Vec::new();
+    for file in &files {
+        let module = module_of(&src, file);
+        let Some(own) = layer(&module) else { continue };
+        let text = std::fs::read_to_string(file).expect("readable source");
+        let code = text.split("#[cfg(test)]").next().unwrap_or("");
+        for name in crate_refs(code) {
+            if let Some(theirs) = layer(&name) {
+                if theirs > own {
+                    violations.push(format!("{} ({module}) names crate::{name}", file.display()));
+                }
+            }
+        }
+    }
+    assert!(violations.is_empty(), "{}", violations.join("\n"));
+}
+
+#[test]
+fn the_checker_sees_an_upward_reference() {
+    // The test above cannot pass vacuously: the same scan finds a planted violation.
+    let refs = crate_refs("use crate::api::AppState; use crate::{cli, store::x}; crate::jobs::y()");
+    assert_eq!(refs, ["api", "cli", "store", "jobs"]);
+    assert!(layer("api") > layer("jobs") && layer("jobs") > layer("store"));
+}
