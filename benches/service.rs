@@ -124,7 +124,7 @@ async fn start(dir: &Path, name: &str) -> (AppState, SocketAddr, String) {
     let admin = api::create_token(&state, Scope::Admin).await.unwrap();
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
-    let app = api::router(state.clone());
+    let app = weldforce::web::router(state.clone());
     tokio::spawn(async move { axum::serve(listener, app).await });
     let auth = format!("Bearer {admin}");
     create_section(addr, &auth).await;

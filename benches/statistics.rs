@@ -62,7 +62,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         section_ids: vec![SECTION.to_string()],
         ..PopulationFilter::default()
     };
-    let app = weldforce::api::router(state.clone());
+    let app = weldforce::web::router(state.clone());
     let uri = format!("/api/v1/sections/{SECTION}/statistics");
     let (mut load, mut pure, mut cold, mut warm, mut fprint) =
         (vec![], vec![], vec![], vec![], vec![]);
@@ -121,7 +121,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         pure.push(ms(t));
         gamma = s.pooled_gamma_for_forecast(30);
 
-        weldforce::api::statistics::clear_statistics_cache();
+        weldforce::api::statistics::clear_statistics_cache(&state);
         let t = Instant::now();
         let (n, c) = get(app.clone()).await?;
         cold.push(ms(t));

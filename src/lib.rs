@@ -6,6 +6,7 @@
 
 pub mod analysis;
 pub mod api;
+pub mod app;
 pub mod cli;
 pub mod dashboard;
 pub mod geometry;
@@ -14,3 +15,4 @@ pub mod model;
 pub mod stats;
 pub mod store;
 pub mod synth;
+pub mod web;

@@ -1271,7 +1271,7 @@ async fn real_tcp_socket_round_trip() {
     let addr = listener.local_addr().unwrap();
     let workers = weldforce::jobs::start_workers(&state);
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let app = api::router(state.clone());
+    let app = weldforce::web::router(state.clone());
     let server = tokio::spawn(async move {
         axum::serve(listener, app)
             .with_graceful_shutdown(async {

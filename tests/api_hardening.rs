@@ -591,7 +591,7 @@ async fn conflicts_name_the_item_of_the_batch_and_error_lists_are_bounded() {
         (dir, state)
     };
     let admin = api::create_token(&app2.1, Scope::Admin).await.unwrap();
-    let router = api::router(app2.1.clone());
+    let router = weldforce::web::router(app2.1.clone());
     let send = |method: &str, path: &str, ct: &str, body: Vec<u8>| {
         Request::builder()
             .method(method)
@@ -965,7 +965,7 @@ async fn a_change_queued_before_the_first_computation_ends_with_the_new_paramete
         .await
         .unwrap();
     let admin = api::create_token(&state, Scope::Admin).await.unwrap();
-    let router = api::router(state.clone());
+    let router = weldforce::web::router(state.clone());
     let send = |method: &str, path: &str, body: Option<Value>| {
         let mut b = Request::builder()
             .method(method)

@@ -2,9 +2,9 @@
 //! (`crate::…`) only modules of its own layer or below. Unit tests (`#[cfg(test)]` to the
 //! end of a file) may use the synthetic generator and are not checked.
 //!
-//! Layers, bottom up: model, geometry → synth → analysis, stats → store → jobs → api,
-//! dashboard → cli. (api and dashboard are siblings; the shared HTTP state and its
-//! composition are issue 9's next step, so they are not yet checked against each other.)
+//! Layers, bottom up: model, geometry → synth → analysis, stats → store → jobs → app →
+//! api → dashboard → web → cli. The dashboard uses the API's HTTP plumbing (problem+json
+//! errors, auth extractors), never the other way; `web` composes the two routers.
 
 use std::path::{Path, PathBuf};
 
@@ -15,8 +15,11 @@ fn layer(module: &str) -> Option<u8> {
         "analysis" | "stats" => 2,
         "store" => 3,
         "jobs" => 4,
-        "api" | "dashboard" => 5,
-        "cli" => 6,
+        "app" => 5,
+        "api" => 6,
+        "dashboard" => 7,
+        "web" => 8,
+        "cli" => 9,
         _ => return None,
     })
 }
@@ -98,5 +101,6 @@ fn the_checker_sees_an_upward_reference() {
     // The test above cannot pass vacuously: the same scan finds a planted violation.
     let refs = crate_refs("use crate::api::AppState; use crate::{cli, store::x}; crate::jobs::y()");
     assert_eq!(refs, ["api", "cli", "store", "jobs"]);
-    assert!(layer("api") > layer("jobs") && layer("jobs") > layer("store"));
+    assert!(layer("api") > layer("app") && layer("app") > layer("jobs"));
+    assert!(layer("jobs") > layer("store") && layer("dashboard") > layer("api"));
 }

@@ -790,7 +790,7 @@ async fn pages_before_any_result_and_with_public_read() {
     let admin = weldforce::api::create_token(&state, weldforce::store::tokens::Scope::Admin)
         .await
         .expect("token");
-    let app = weldforce::api::router(state);
+    let app = weldforce::web::router(state);
 
     // Empty database, public reads: the overview says so, no token needed, no sign-out button.
     let (s, html) = call(&app, "GET", "/dashboard", None, None).await;

@@ -59,7 +59,7 @@ async fn count(db: &SqlitePool, sql: &str) -> i64 {
 async fn seeded(path: &Path, n: usize) -> (AppState, String, Router) {
     let state = api::test_state(path).await.unwrap();
     let admin = api::create_token(&state, Scope::Admin).await.unwrap();
-    let router = api::router(state.clone());
+    let router = weldforce::web::router(state.clone());
     let (s, v) = call(
         &router,
         "POST",
@@ -386,7 +386,7 @@ async fn uploads_and_a_parameter_change_during_computation_end_with_results_exac
     let admin = api::create_token(&state, Scope::Admin).await.unwrap();
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
-    let app = api::router(state.clone());
+    let app = weldforce::web::router(state.clone());
     let server = tokio::spawn(async move { axum::serve(listener, app).await });
     let auth = format!("Bearer {admin}");
     let h = [

@@ -21,7 +21,13 @@
 //! On shutdown the listener closes at once, every connection is told to finish the request
 //! in hand and close, and [`serve_listener`] returns when the last one has ended.
 
-use super::{AppError, AppState};
+use super::AppError;
+pub use crate::app::config::{
+    EdgeLimits, DEFAULT_BODY_TIMEOUT, DEFAULT_HEADER_TIMEOUT, DEFAULT_IDLE_TIMEOUT,
+    DEFAULT_MAX_CONNECTIONS, DEFAULT_MAX_UPLOADS, DEFAULT_OVERFLOW,
+    DEFAULT_OVERFLOW_HEADER_TIMEOUT,
+};
+use crate::app::AppState;
 use axum::extract::{Request, State};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
@@ -44,25 +50,6 @@ use tokio::task::JoinHandle;
 use tower::ServiceExt;
 use tower_http::timeout::RequestBodyDeadline;
 
-/// Default header-read timeout: a real client sends its head in one packet; 10 s tolerates
-/// slow mobile links and is the bound most servers use (Go's `ReadHeaderTimeout` guides, nginx).
-pub const DEFAULT_HEADER_TIMEOUT: Duration = Duration::from_secs(10);
-/// Default request-body deadline: a 32 MiB body (the default body limit) needs at least
-/// 4.5 Mbit/s; typical batches (1 000 welds ≈ 2 MB) need a fraction of that.
-pub const DEFAULT_BODY_TIMEOUT: Duration = Duration::from_secs(60);
-/// Default keep-alive idle timeout: long enough for a client's next request in a burst, short
-/// enough that idle connections do not hold slots (the usual 5 s of Node.js and Apache).
-pub const DEFAULT_IDLE_TIMEOUT: Duration = Duration::from_secs(5);
-/// Default connection cap: well below the common soft `RLIMIT_NOFILE` of 1 024 (with room for
-/// the overflow, the database and logs), and far above the clients a depot has.
-pub const DEFAULT_MAX_CONNECTIONS: usize = 512;
-/// Default cap on uploads in flight: above the 50 concurrent clients of the load test; the
-/// buffered bodies are bounded by `max_uploads × body limit` for at most the body timeout.
-pub const DEFAULT_MAX_UPLOADS: usize = 64;
-/// Connections served beyond the cap (one request each: health answers, others 503).
-pub const DEFAULT_OVERFLOW: usize = 64;
-/// Header-read timeout of an overflow connection: a probe sends its request at once.
-pub const DEFAULT_OVERFLOW_HEADER_TIMEOUT: Duration = Duration::from_secs(2);
 /// An overflow connection's whole life (request, answer, close) after its head is read.
 const OVERFLOW_ANSWER_DEADLINE: Duration = Duration::from_secs(5);
 /// Pause after a failed accept that is not the client's fault (EMFILE, ENFILE, ENOMEM), so
@@ -70,39 +57,6 @@ const OVERFLOW_ANSWER_DEADLINE: Duration = Duration::from_secs(5);
 const ACCEPT_ERROR_PAUSE: Duration = Duration::from_millis(100);
 /// Least time between two warnings that the caps are reached (the log stays readable under a flood).
 const CAP_WARN_INTERVAL: Duration = Duration::from_secs(10);
-
-/// Timeouts and caps of the HTTP edge (see the module documentation).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct EdgeLimits {
-    /// Time for a complete request head, counted from when the connection waits for it.
-    pub header_timeout: Duration,
-    /// Time for a complete request body, counted from the end of its head.
-    pub body_timeout: Duration,
-    /// A connection with no request in hand and no byte moved for this long is closed.
-    pub idle_timeout: Duration,
-    /// Connections served normally at once.
-    pub max_connections: usize,
-    /// Uploads (`POST …/measurements`) in flight at once; beyond: 503 + `Retry-After`.
-    pub max_uploads: usize,
-    /// Connections beyond the cap served one request each (health answers, others 503).
-    pub overflow: usize,
-    /// Header-read timeout of an overflow connection.
-    pub overflow_header_timeout: Duration,
-}
-
-impl Default for EdgeLimits {
-    fn default() -> Self {
-        Self {
-            header_timeout: DEFAULT_HEADER_TIMEOUT,
-            body_timeout: DEFAULT_BODY_TIMEOUT,
-            idle_timeout: DEFAULT_IDLE_TIMEOUT,
-            max_connections: DEFAULT_MAX_CONNECTIONS,
-            max_uploads: DEFAULT_MAX_UPLOADS,
-            overflow: DEFAULT_OVERFLOW,
-            overflow_header_timeout: DEFAULT_OVERFLOW_HEADER_TIMEOUT,
-        }
-    }
-}
 
 /// Middleware of the upload route: at most `max_uploads` in flight; beyond, 503 with
 /// `Retry-After` (problem+json) before the body is read, so a flood of uploads costs no memory.

@@ -17,11 +17,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::{Json, Router};
 use bytes::Bytes;
-use quick_cache::sync::Cache;
-use quick_cache::Weighter;
 use serde::Serialize;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::OnceLock;
 
 /// Most section ids in one statistics request.
 const MAX_SECTIONS: usize = 200;
@@ -170,62 +166,14 @@ fn date_range(pairs: &Pairs) -> Result<(Option<String>, Option<String>), AppErro
 /// Header saying whether a statistics answer came from the cache (`hit`) or was computed.
 pub const CACHE_HEADER: &str = "x-statistics-cache";
 
-/// Default byte bound of the cached statistics answers (a few hundred kB each); the service
-/// sets it from `--cache-mb` ([`set_cache_bytes`]).
-pub const DEFAULT_STATISTICS_CACHE_BYTES: u64 = 32 << 20;
-/// Most cached network γ values (one small entry per database file).
-const GAMMA_CACHE_ENTRIES: usize = 32;
-
-type CacheKey = (std::path::PathBuf, PopulationFilter);
-type CacheValue = (String, Bytes);
-
-/// Weighs an answer by the bytes of its body, fingerprint and key.
-#[derive(Clone, Copy)]
-struct AnswerWeighter;
-
-impl Weighter<CacheKey, CacheValue> for AnswerWeighter {
-    fn weight(&self, (path, f): &CacheKey, (fp, body): &CacheValue) -> u64 {
-        let key = path.as_os_str().len()
-            + f.section_ids.iter().map(|s| s.len() + 24).sum::<usize>()
-            + f.measured_from.as_ref().map_or(0, String::len)
-            + f.measured_to.as_ref().map_or(0, String::len);
-        (key + fp.len() + body.len() + 128) as u64
-    }
+/// Entries, bytes and bound of the statistics answers cache of `state`.
+pub fn statistics_cache_usage(state: &AppState) -> CacheUsage {
+    state.statistics_cache.usage()
 }
 
-/// The configured bound (bytes), for [`statistics_cache_usage`].
-static CACHE_CAPACITY: AtomicU64 = AtomicU64::new(DEFAULT_STATISTICS_CACHE_BYTES);
-
-/// Serialised answers by (database file, filter), each with the fingerprint it was computed
-/// at, bounded in bytes (CLOCK-Pro eviction). Process-wide because `AppState` has no slot for
-/// it; the database path in the key keeps states of different databases (tests) apart.
-fn cache() -> &'static Cache<CacheKey, CacheValue, AnswerWeighter> {
-    static CACHE: OnceLock<Cache<CacheKey, CacheValue, AnswerWeighter>> = OnceLock::new();
-    // 32 estimated entries: one shard, so one answer may use (almost) the whole bound.
-    CACHE.get_or_init(|| {
-        Cache::with_weighter(32, CACHE_CAPACITY.load(Ordering::Relaxed), AnswerWeighter)
-    })
-}
-
-/// Sets the byte bound of the statistics answers cache (evicting down to it).
-pub fn set_cache_bytes(bytes: u64) {
-    CACHE_CAPACITY.store(bytes, Ordering::Relaxed);
-    cache().set_capacity(bytes);
-}
-
-/// Entries, bytes and bound of the statistics answers cache now.
-pub fn statistics_cache_usage() -> CacheUsage {
-    let c = cache();
-    CacheUsage {
-        entries: c.len() as u64,
-        bytes: c.weight(),
-        capacity_bytes: CACHE_CAPACITY.load(Ordering::Relaxed),
-    }
-}
-
-/// Empties the statistics cache (benchmarks measure the uncached path with it).
-pub fn clear_statistics_cache() {
-    cache().clear();
+/// Empties the statistics caches of `state` (benchmarks measure the uncached path with it).
+pub fn clear_statistics_cache(state: &AppState) {
+    state.statistics_cache.clear();
 }
 
 fn json_response(body: Bytes, cache_state: &'static str) -> Response {
@@ -280,18 +228,15 @@ async fn answer(state: &AppState, filter: PopulationFilter) -> Result<Response, 
     // Read the fingerprint before the data: a write in between makes the entry stale-marked
     // (recomputed next time), never stale-served.
     let fp = population::fingerprint(&state.db, &filter).await?;
-    let key = (state.config.database.clone(), filter);
-    if let Some((f, body)) = cache().get(&key) {
-        if f == fp {
-            return Ok(json_response(body, "hit"));
-        }
+    if let Some(body) = state.statistics_cache.answer(&filter, &fp) {
+        return Ok(json_response(body, "hit"));
     }
-    let resp = compute_statistics(state, &key.1).await?;
+    let resp = compute_statistics(state, &filter).await?;
     let body = Bytes::from(
         serde_json::to_vec(&resp)
             .map_err(|e| AppError::internal(format!("statistics json: {e}")))?,
     );
-    cache().insert(key, (fp, body.clone()));
+    state.statistics_cache.keep_answer(filter, fp, body.clone());
     Ok(json_response(body, "miss"))
 }
 
@@ -353,22 +298,15 @@ pub async fn statistics(
     answer(&state, filter).await
 }
 
-type GammaCache = Cache<std::path::PathBuf, (String, (usize, Option<f64>))>;
-
-/// The network's pooled γ, cached per database file under the network's fingerprint (the
-/// network population is loaded for it).
+/// The network's pooled γ, cached under the network's fingerprint (the network population
+/// is loaded for it).
 async fn cached_network_gamma(state: &AppState) -> Result<(usize, Option<f64>), AppError> {
-    static CACHE: OnceLock<GammaCache> = OnceLock::new();
-    let cache = CACHE.get_or_init(|| Cache::new(GAMMA_CACHE_ENTRIES));
     let fp = population::fingerprint(&state.db, &PopulationFilter::default()).await?;
-    let key = state.config.database.clone();
-    if let Some((f, v)) = cache.get(&key) {
-        if f == fp {
-            return Ok(v);
-        }
+    if let Some(v) = state.statistics_cache.network_gamma(&fp) {
+        return Ok(v);
     }
     let v = population::network_gamma(&state.db).await?;
-    cache.insert(key, (fp, v));
+    state.statistics_cache.keep_network_gamma(fp, v);
     Ok(v)
 }
 

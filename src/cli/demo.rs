@@ -8,7 +8,7 @@
 
 use super::serve::{bind, init_logging, serve_until_signal};
 use super::CliError;
-use crate::api::{self, AppState, ServiceConfig};
+use crate::app::{AppState, ServiceConfig};
 use crate::store::tokens::{self, Scope};
 use crate::synth::{self, NetworkConfig, SynthMeasurement};
 use axum::body::Body;
@@ -241,7 +241,7 @@ async fn run_demo(
     let (read, _) = tokens::create(&state.db, Scope::Read, "demo dashboard")
         .await
         .map_err(|e| CliError::Runtime(format!("cannot create a token: {e}")))?;
-    let app = api::router(state.clone());
+    let app = crate::web::router(state.clone());
     let net_cfg = NetworkConfig {
         seed: args.seed,
         welds_per_section: args.welds_per_section,

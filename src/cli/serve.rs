@@ -3,7 +3,7 @@
 use super::CliError;
 use crate::analysis::{AnalysisConfig, MAX_SPEED_KMH, MIN_SPEED_KMH};
 use crate::api::server::{self, EdgeLimits};
-use crate::api::{self, AppState, ServiceConfig, DEFAULT_BODY_LIMIT_BYTES};
+use crate::app::{self, AppState, ServiceConfig, DEFAULT_BODY_LIMIT_BYTES};
 use crate::geometry::{check_smoothing, QiTable};
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -86,7 +86,7 @@ pub struct ServeArgs {
     )]
     pub max_attempts: u32,
     /// Bound of the in-memory caches in MiB (engine kernels and engines 7/8, statistics answers 1/8), 16–1048576.
-    #[arg(long, env = "WELDFORCE_CACHE_MB", default_value_t = api::DEFAULT_CACHE_MB, value_name = "MIB")]
+    #[arg(long, env = "WELDFORCE_CACHE_MB", default_value_t = app::DEFAULT_CACHE_MB, value_name = "MIB")]
     pub cache_mb: u64,
     /// Threads for the CPU work of reads (histories, statistics, dashboard pages), apart from the computation threads (default: half the cores, at least 1).
     #[arg(long, env = "WELDFORCE_READ_THREADS", value_name = "N")]
@@ -319,7 +319,7 @@ pub async fn serve(config: ServiceConfig) -> Result<(), CliError> {
     let workers = crate::jobs::start_workers(&state);
     tracing::info!(%addr, database = %state.config.database.display(), workers = state.config.workers, "weldforce serving");
     println!("listening on http://{addr}");
-    serve_until_signal(listener, api::router(state.clone()), &state, workers).await;
+    serve_until_signal(listener, crate::web::router(state.clone()), &state, workers).await;
     state.db.close().await;
     Ok(())
 }

@@ -15,7 +15,8 @@ mod pages;
 pub mod svg;
 
 use crate::api::auth::session_cookie;
-use crate::api::{AppError, AppState, RequireRead, TOKEN_COOKIE};
+use crate::api::{AppError, RequireRead, TOKEN_COOKIE};
+use crate::app::AppState;
 use crate::store::sessions;
 use crate::store::tokens::{self, Scope, TokenInfo};
 use axum::extract::{Form, OriginalUri, Path, State};

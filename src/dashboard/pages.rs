@@ -6,7 +6,8 @@ use super::html::{
 use super::svg::{colour, escape, Chart, LegendPos, Mark, Series};
 use super::{html_response, reader, PageError};
 use crate::analysis::History;
-use crate::api::{AppError, AppState, RequireRead};
+use crate::api::{AppError, RequireRead};
+use crate::app::AppState;
 use crate::geometry::{smooth, Profile};
 use crate::model::Direction;
 use crate::stats::forecast::{forecast, Dispersion, ForecastInput, GammaSource, PAPER_GAMMA};

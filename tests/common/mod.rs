@@ -447,7 +447,7 @@ impl App {
         let ingest = api::create_token(&state, Scope::Ingest).await.unwrap();
         let read = api::create_token(&state, Scope::Read).await.unwrap();
         App {
-            app: api::router(state.clone()),
+            app: weldforce::web::router(state.clone()),
             _dir: dir,
             state,
             spec: Spec::load(),

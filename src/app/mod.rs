@@ -1,0 +1,17 @@
+//! The application layer between the edges (api, dashboard, cli) and what lies below
+//! (store, jobs, analysis, stats, model): the service's configuration and its shared state
+//! (database pool, compute and read pools, caches, metrics, upload permits, the database
+//! lock). The edges translate HTTP, HTML or argv to it and back; nothing below imports it.
+
+pub mod caches;
+pub mod config;
+pub mod metrics;
+mod state;
+
+pub use caches::StatisticsCache;
+pub use config::{
+    AuthSettings, EdgeLimits, ServiceConfig, DEFAULT_BODY_LIMIT_BYTES, DEFAULT_CACHE_MB,
+    DEFAULT_SPEEDS_KMH,
+};
+pub use metrics::Metrics;
+pub use state::{create_token, test_state, test_state_with, AppState};
