@@ -187,9 +187,10 @@ async fn a_body_sent_one_byte_a_second_is_cut_off_and_stores_nothing() {
     assert!(sent < 40, "the whole body went through");
     let text = String::from_utf8_lossy(&got);
     assert!(
-        !text.contains(" 202 "),
-        "a stalled upload was accepted: {text}"
+        text.starts_with("HTTP/1.1 408 "),
+        "a stalled upload is not answered 408: {text}"
     );
+    assert!(text.contains("application/problem+json"), "{text}");
     assert_eq!(stored_measurements(&live).await, 0);
     // The same body sent at once is a valid upload: the cut, not the content, refused it.
     let auth = format!("Bearer {}", live.app.ingest);

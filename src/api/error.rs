@@ -133,6 +133,9 @@ pub enum AppError {
     /// 409: conflicts with stored state (same id, other content).
     #[error("conflict: {0}")]
     Conflict(String, Vec<FieldError>),
+    /// 408: the body did not arrive within the body deadline (`--body-timeout-secs`).
+    #[error("request timeout: {0}")]
+    RequestTimeout(String),
     /// 413: the body is over the configured limit.
     #[error("payload too large: {0}")]
     PayloadTooLarge(String),
@@ -205,6 +208,7 @@ impl AppError {
             Self::NotFound(_) => StatusCode::NOT_FOUND,
             Self::MethodNotAllowed(_) => StatusCode::METHOD_NOT_ALLOWED,
             Self::Conflict(..) => StatusCode::CONFLICT,
+            Self::RequestTimeout(_) => StatusCode::REQUEST_TIMEOUT,
             Self::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             Self::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             Self::Unprocessable(..) => StatusCode::UNPROCESSABLE_ENTITY,
@@ -221,6 +225,7 @@ impl AppError {
             Self::NotFound(_) => "not-found",
             Self::MethodNotAllowed(_) => "method-not-allowed",
             Self::Conflict(..) => "conflict",
+            Self::RequestTimeout(_) => "request-timeout",
             Self::PayloadTooLarge(_) => "payload-too-large",
             Self::UnsupportedMediaType(_) => "unsupported-media-type",
             Self::Unprocessable(..) => "validation",
@@ -244,6 +249,7 @@ impl AppError {
             | Self::Forbidden(d)
             | Self::NotFound(d)
             | Self::MethodNotAllowed(d)
+            | Self::RequestTimeout(d)
             | Self::PayloadTooLarge(d)
             | Self::UnsupportedMediaType(d)
             | Self::Unavailable(d) => (d.clone(), Vec::new()),
@@ -350,10 +356,28 @@ impl From<JsonRejection> for AppError {
     }
 }
 
+/// Whether reading the body failed on the edge's body deadline (tower-http's
+/// `RequestBodyDeadline`), somewhere in the rejection's chain of causes.
+fn body_timed_out(r: &BytesRejection) -> bool {
+    let mut cause: Option<&(dyn std::error::Error + 'static)> = std::error::Error::source(r);
+    while let Some(e) = cause {
+        if e.is::<tower_http::timeout::TimeoutError>() {
+            return true;
+        }
+        cause = e.source();
+    }
+    false
+}
+
 impl From<BytesRejection> for AppError {
     fn from(r: BytesRejection) -> Self {
         if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
             AppError::payload_too_large("the request body is over the configured limit")
+        } else if body_timed_out(&r) {
+            AppError::RequestTimeout(
+                "the request body did not arrive within the body deadline; nothing was stored"
+                    .to_string(),
+            )
         } else {
             AppError::bad_request(r.body_text())
         }
