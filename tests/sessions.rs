@@ -295,7 +295,7 @@ async fn revoking_the_token_ends_its_sessions() {
     let read = s.app.read.clone();
     let a = s.session(&read).await;
     // A second session through the one-time link.
-    let link = weldforce::dashboard::one_time_link(&read, Duration::from_secs(60));
+    let link = weldforce::dashboard::one_time_link(&s.app.state, &read, Duration::from_secs(60));
     let r = s.get(&link, &[]).await;
     assert_eq!(r.status, 303);
     let b = cookie_value(&r).unwrap();
@@ -331,7 +331,7 @@ async fn revoking_the_token_ends_its_sessions() {
     // The rows are gone, not merely refused.
     assert_eq!(sessions::count(&s.app.state.db).await.unwrap(), 1);
     // A link made before the revocation no longer signs in.
-    let link = weldforce::dashboard::one_time_link(&read, Duration::from_secs(60));
+    let link = weldforce::dashboard::one_time_link(&s.app.state, &read, Duration::from_secs(60));
     let r = s.get(&link, &[]).await;
     assert_eq!(r.status, 401);
     assert!(r.header("set-cookie").is_none());
@@ -387,7 +387,7 @@ async fn sessions_and_codes_are_bounded() {
     // Far more one-time links than the bound: the newest still works.
     let mut link = String::new();
     for _ in 0..weldforce::dashboard::MAX_PENDING_SIGN_IN_CODES * 3 {
-        link = weldforce::dashboard::one_time_link(&read, Duration::from_secs(60));
+        link = weldforce::dashboard::one_time_link(&s.app.state, &read, Duration::from_secs(60));
     }
     assert_eq!(s.get(&link, &[]).await.status, 303);
 }
@@ -398,7 +398,7 @@ async fn the_sign_in_code_and_secrets_never_reach_the_log() {
     let s = serve().await;
     let read = s.app.read.clone();
     let admin = s.app.admin.clone();
-    let link = weldforce::dashboard::one_time_link(&read, Duration::from_secs(60));
+    let link = weldforce::dashboard::one_time_link(&s.app.state, &read, Duration::from_secs(60));
     let code = link.rsplit('/').next().unwrap().to_string();
     // The link signs in once, then answers 404.
     let r = s.get(&link, &[]).await;

@@ -6,6 +6,7 @@
 pub mod caches;
 pub mod config;
 pub mod metrics;
+pub mod sign_in;
 mod state;
 
 pub use caches::StatisticsCache;

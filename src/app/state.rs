@@ -4,6 +4,7 @@
 use super::caches::StatisticsCache;
 use super::config::{AuthSettings, ServiceConfig};
 use super::metrics::Metrics;
+use super::sign_in::{SignInCodes, MAX_PENDING_SIGN_IN_CODES};
 use crate::jobs::Compute;
 use crate::store::tokens::Scope;
 use sqlx::SqlitePool;
@@ -24,6 +25,8 @@ pub struct AppState {
     pub metrics: Arc<Metrics>,
     /// Statistics answers and the network's γ, shared by the API and the dashboard.
     pub statistics_cache: Arc<StatisticsCache>,
+    /// Pending one-time sign-in codes of the dashboard (bounded, expiring, hashed).
+    pub sign_in_codes: Arc<SignInCodes>,
     /// Authentication settings.
     pub auth: AuthSettings,
     /// Woken when new tasks are queued, so idle workers claim at once.
@@ -80,6 +83,7 @@ impl AppState {
             compute,
             metrics: Arc::new(Metrics::default()),
             statistics_cache: Arc::new(StatisticsCache::new(cache_bytes / 8)),
+            sign_in_codes: Arc::new(SignInCodes::new(MAX_PENDING_SIGN_IN_CODES)),
             queue_notify: Arc::new(Notify::new()),
             parse_permits,
             upload_permits,

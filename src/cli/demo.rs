@@ -249,7 +249,7 @@ async fn run_demo(
     };
     let (n_sections, n_meas) = seed(&app, &admin, &net_cfg).await?;
     let workers = crate::jobs::start_workers(state);
-    let link = crate::dashboard::one_time_link(&read, LINK_TTL);
+    let link = crate::dashboard::one_time_link(state, &read, LINK_TTL);
     println!(
         "weldforce demo: {n_sections} track sections, {} welds, {n_meas} measurements seeded into {}",
         n_sections * args.welds_per_section,

@@ -26,16 +26,13 @@ use axum::routing::get;
 use axum::Router;
 use html::{page, BASE};
 use serde::Deserialize;
-use sha2::{Digest, Sha256};
-use std::sync::OnceLock;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use svg::escape;
 
 /// Lifetime of a dashboard session and its cookie (12 h): long enough for a working day.
 pub const SESSION_TTL: Duration = Duration::from_secs(12 * 3600);
 
-/// Most one-time sign-in codes pending at once; beyond it the least recently made go first.
-pub const MAX_PENDING_SIGN_IN_CODES: usize = 256;
+pub use crate::app::sign_in::MAX_PENDING_SIGN_IN_CODES;
 
 /// Routes of the dashboard pages, its assets, the sign-in flow and `/` (a redirect here).
 pub fn routes() -> Router<AppState> {
@@ -415,68 +412,10 @@ async fn sign_out(State(state): State<AppState>, headers: HeaderMap) -> Response
     r
 }
 
-/// A pending one-time sign-in: the public id of the token it signs in with (not the secret:
-/// the process keeps no token in memory), and when the code expires.
-#[derive(Debug, Clone)]
-struct PendingSignIn {
-    token_id: String,
-    expires: Instant,
-}
-
-/// Pending one-time sign-in codes by SHA-256 of the code (the codes themselves are not kept),
-/// at most a fixed number: quick_cache evicts the coldest beyond it, and expired codes are
-/// dropped whenever a new one is made.
-struct SignInCodes {
-    pending: quick_cache::sync::Cache<[u8; 32], PendingSignIn>,
-}
-
-impl SignInCodes {
-    fn new(capacity: usize) -> Self {
-        Self {
-            pending: quick_cache::sync::Cache::new(capacity),
-        }
-    }
-
-    /// A fresh code for `token`, valid for `ttl`.
-    fn issue(&self, token: &str, ttl: Duration) -> String {
-        let code = crate::store::random_hex(24);
-        let now = Instant::now();
-        self.pending.retain(|_, p| p.expires > now);
-        self.pending.insert(
-            code_key(&code),
-            PendingSignIn {
-                // A malformed token gives a code that signs nobody in (no token has an empty id).
-                token_id: tokens::public_id(token).unwrap_or_default().to_string(),
-                expires: now + ttl,
-            },
-        );
-        code
-    }
-
-    /// Consumes a code: the token id it signs in with, if it is pending and unexpired.
-    fn redeem(&self, code: &str) -> Option<String> {
-        self.pending
-            .remove(&code_key(code))
-            .map(|(_, p)| p)
-            .filter(|p| p.expires > Instant::now())
-            .map(|p| p.token_id)
-    }
-}
-
-/// The codes of this process (`weldforce demo` makes them before serving).
-fn links() -> &'static SignInCodes {
-    static LINKS: OnceLock<SignInCodes> = OnceLock::new();
-    LINKS.get_or_init(|| SignInCodes::new(MAX_PENDING_SIGN_IN_CODES))
-}
-
-fn code_key(code: &str) -> [u8; 32] {
-    Sha256::digest(code.as_bytes()).into()
-}
-
-/// Registers a one-time sign-in code for `token`, valid for `ttl` in this process; the path
+/// Registers a one-time sign-in code for `token`, valid for `ttl` in this service; the path
 /// `/dashboard/sign-in/{code}` then signs a browser in once. Returns that path.
-pub fn one_time_link(token: &str, ttl: Duration) -> String {
-    format!("{BASE}/sign-in/{}", links().issue(token, ttl))
+pub fn one_time_link(state: &AppState, token: &str, ttl: Duration) -> String {
+    format!("{BASE}/sign-in/{}", state.sign_in_codes.issue(token, ttl))
 }
 
 async fn sign_in_link(
@@ -484,7 +423,7 @@ async fn sign_in_link(
     headers: HeaderMap,
     Path(code): Path<String>,
 ) -> Response {
-    match links().redeem(&code) {
+    match state.sign_in_codes.redeem(&code) {
         Some(token_id) => {
             // The token may have been revoked since the link was made.
             match tokens::active_by_id(&state.db, &token_id).await {
@@ -558,38 +497,5 @@ mod tests {
         h.insert("x-forwarded-proto", HeaderValue::from_static("https"));
         let c = session_cookie_header("00ff", &h).unwrap();
         assert!(c.to_str().unwrap().ends_with("; Secure"));
-    }
-
-    #[test]
-    fn one_time_links_work_once_and_keep_no_secret() {
-        let codes = SignInCodes::new(8);
-        let code = codes.issue("wf_0a1b_ffee", Duration::from_secs(60));
-        assert_eq!(codes.redeem(&code).as_deref(), Some("0a1b"));
-        assert_eq!(codes.redeem(&code), None);
-        // The global registry hands out working paths too.
-        let path = one_time_link("wf_0a1b_ffee", Duration::from_secs(60));
-        let code = path.strip_prefix("/dashboard/sign-in/").unwrap();
-        assert_eq!(links().redeem(code).as_deref(), Some("0a1b"));
-    }
-
-    #[test]
-    fn pending_codes_are_bounded() {
-        let codes = SignInCodes::new(MAX_PENDING_SIGN_IN_CODES);
-        for _ in 0..MAX_PENDING_SIGN_IN_CODES * 4 {
-            codes.issue("wf_0a1b_ffee", Duration::from_secs(60));
-        }
-        let n = codes.pending.len();
-        assert!(n <= MAX_PENDING_SIGN_IN_CODES, "{n}");
-    }
-
-    #[test]
-    fn expired_codes_are_refused_and_dropped() {
-        let codes = SignInCodes::new(8);
-        let old = codes.issue("wf_0a1b_ffee", Duration::ZERO);
-        codes.issue("wf_0a1b_ffee", Duration::from_secs(60));
-        assert_eq!(codes.pending.len(), 1, "the expired code was dropped");
-        assert_eq!(codes.redeem(&old), None);
-        let gone = codes.issue("wf_0a1b_ffee", Duration::ZERO);
-        assert_eq!(codes.redeem(&gone), None);
     }
 }
