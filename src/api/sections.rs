@@ -398,7 +398,7 @@ pub async fn patch(
             vec![],
         ));
     }
-    sections::update(&mut *tx, &section).await?;
+    sections::update(&mut tx, &section).await?;
     let mut recompute_job_id = None;
     if changed {
         let ids = measurements::ids_of_section(&mut tx, &section_id).await?;

@@ -131,6 +131,13 @@ pub async fn insert_many(
         });
         qb.build().execute(&mut *conn).await?;
     }
+    // The welds they measured get their current measurement (a newer one replaces it, an
+    // older one only counts), in the upload's transaction.
+    let keys: Vec<(&str, &str)> = items
+        .iter()
+        .map(|m| (m.section_id.as_str(), m.weld_id.as_str()))
+        .collect();
+    super::welds::refresh_keys(conn, &keys).await?;
     Ok(())
 }
 

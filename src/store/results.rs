@@ -149,6 +149,9 @@ pub async fn write(
         qb.build().execute(&mut *conn).await?;
     }
     write_compact(conn, items).await?;
+    // The summaries of their welds (where they are the current measurement) follow.
+    let ids: Vec<&str> = items.iter().map(|c| c.measurement_id.as_str()).collect();
+    super::welds::refresh_measurements(conn, &ids).await?;
     Ok(())
 }
 

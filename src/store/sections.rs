@@ -3,7 +3,7 @@
 use super::StoreError;
 use crate::model::{ModelParams, TrackParams, VehicleParams};
 use serde::{Deserialize, Serialize};
-use sqlx::{Executor, Sqlite, SqlitePool};
+use sqlx::{Executor, Sqlite, SqliteConnection, SqlitePool};
 
 /// A stored track section (edge units; parameters SI with the unit in each field name).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -97,11 +97,10 @@ pub async fn insert<'e, E: Executor<'e, Database = Sqlite>>(
     Ok(r.rows_affected() == 1)
 }
 
-/// Rewrites a section's mutable fields.
-pub async fn update<'e, E: Executor<'e, Database = Sqlite>>(
-    db: E,
-    s: &Section,
-) -> Result<(), StoreError> {
+/// Rewrites a section's mutable fields, on the caller's transaction; when the line speed
+/// changes, the line-speed summaries of its welds follow in it (empty until the
+/// re-computation writes results at the new speed).
+pub async fn update(conn: &mut SqliteConnection, s: &Section) -> Result<(), StoreError> {
     sqlx::query(
         "UPDATE sections SET name = ?, line_speed_kmh = ?, rail = ?, vehicle = ?, track = ?, updated_at = ?
          WHERE section_id = ?",
@@ -113,8 +112,9 @@ pub async fn update<'e, E: Executor<'e, Database = Sqlite>>(
     .bind(json(&s.track)?)
     .bind(&s.updated_at)
     .bind(&s.section_id)
-    .execute(db)
+    .execute(&mut *conn)
     .await?;
+    super::welds::refresh_line_speed(conn, &s.section_id).await?;
     Ok(())
 }
 

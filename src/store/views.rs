@@ -1,7 +1,8 @@
 //! Read queries of the dashboard pages, the exports and the demo's progress (schema: `migrations/0001_init.sql`).
 //!
 //! "Latest measurement of a weld" is the one with the largest `measured_at`, ties broken by
-//! the largest `measurement_id`, the same rule as the maintenance list in `store::welds`.
+//! the largest `measurement_id`: the current measurement of the weld's row in `welds`
+//! (migration 0004, maintained by `store::welds`), as the maintenance list reads it.
 
 use super::StoreError;
 use serde::Serialize;
@@ -11,10 +12,11 @@ use std::collections::HashMap;
 /// Bound variables per `IN (...)` list (SQLite allows 32766; stay well below).
 const IN_CHUNK: usize = 500;
 
-/// The `NOT EXISTS` clause that keeps only the latest measurement `m` of each weld.
-const LATEST: &str = "NOT EXISTS (SELECT 1 FROM measurements n WHERE n.section_id = m.section_id \
-     AND n.weld_id = m.weld_id AND (n.measured_at > m.measured_at \
-     OR (n.measured_at = m.measured_at AND n.measurement_id > m.measurement_id)))";
+/// The clause that keeps only the latest measurement `m` of each weld: the current
+/// measurement of its row in `welds` (maintained on write, see `store::welds`), one
+/// primary-key lookup.
+const LATEST: &str = "EXISTS (SELECT 1 FROM welds w WHERE w.section_id = m.section_id \
+     AND w.weld_id = m.weld_id AND w.measurement_id = m.measurement_id)";
 
 /// One section on the network overview.
 #[derive(Debug, Clone, PartialEq, Serialize, sqlx::FromRow)]

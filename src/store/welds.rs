@@ -3,7 +3,8 @@
 
 use super::StoreError;
 use serde::Serialize;
-use sqlx::SqlitePool;
+use sqlx::{QueryBuilder, Sqlite, SqliteConnection, SqlitePool};
+use std::collections::BTreeSet;
 
 /// Sortable columns of the weld list.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -99,44 +100,176 @@ pub struct WeldRow {
     pub computed_at: Option<String>,
 }
 
-/// One page of the weld list.
-pub async fn list(pool: &SqlitePool, q: &WeldQuery) -> Result<Vec<WeldRow>, StoreError> {
-    let (key, desc) = q.sort;
+/// The derivation of `welds` rows (migration 0004) for the keys `k(section_id, weld_id)`
+/// given by the `WITH` prefix the caller puts in front: the current measurement of each weld
+/// (largest `measured_at`, ties by largest `measurement_id`), its count, and its results at
+/// the section's line speed. The one definition of "latest measurement per weld"; every write
+/// to measurements, results or a section's line speed runs it in that write's transaction.
+const REFRESH: &str = "
+    INSERT INTO welds (section_id, weld_id, measurement_id, measured_at, position_km, rail_side,
+                       measurement_count, max_abs_inclination_mrad, max_abs_inclination_25mm_mrad,
+                       computed_at, line_speed_kmh, max_abs_force_kn, daf, qi, contact_loss)
+    SELECT m.section_id, m.weld_id, m.measurement_id, m.measured_at, m.position_km, m.rail_side,
+           (SELECT COUNT(*) FROM measurements c
+             WHERE c.section_id = m.section_id AND c.weld_id = m.weld_id),
+           m.max_abs_inclination_mrad, m.max_abs_inclination_25mm_mrad, m.computed_at,
+           s.line_speed_kmh, MAX(r.max_abs_force_kn), MAX(r.daf), MAX(r.qi), MAX(r.contact_loss)
+    FROM k
+    JOIN measurements m ON m.measurement_id = (
+        SELECT x.measurement_id FROM measurements x
+         WHERE x.section_id = k.section_id AND x.weld_id = k.weld_id
+         ORDER BY x.measured_at DESC, x.measurement_id DESC LIMIT 1)
+    JOIN sections s ON s.section_id = m.section_id
+    LEFT JOIN results r ON r.measurement_id = m.measurement_id AND r.speed_kmh = s.line_speed_kmh
+    WHERE true
+    GROUP BY m.measurement_id
+    ON CONFLICT (section_id, weld_id) DO UPDATE SET
+        measurement_id = excluded.measurement_id, measured_at = excluded.measured_at,
+        position_km = excluded.position_km, rail_side = excluded.rail_side,
+        measurement_count = excluded.measurement_count,
+        max_abs_inclination_mrad = excluded.max_abs_inclination_mrad,
+        max_abs_inclination_25mm_mrad = excluded.max_abs_inclination_25mm_mrad,
+        computed_at = excluded.computed_at, line_speed_kmh = excluded.line_speed_kmh,
+        max_abs_force_kn = excluded.max_abs_force_kn, daf = excluded.daf, qi = excluded.qi,
+        contact_loss = excluded.contact_loss";
+
+/// Welds per refresh statement (2 bound values each).
+const KEY_CHUNK: usize = 400;
+/// Measurements per refresh statement (1 bound value each).
+const ID_CHUNK: usize = 500;
+
+/// Rewrites the `welds` rows of the given (section_id, weld_id) keys (after an upload).
+pub async fn refresh_keys(
+    conn: &mut SqliteConnection,
+    keys: &[(&str, &str)],
+) -> Result<(), StoreError> {
+    let keys: BTreeSet<(&str, &str)> = keys.iter().copied().collect();
+    let keys: Vec<(&str, &str)> = keys.into_iter().collect();
+    for chunk in keys.chunks(KEY_CHUNK) {
+        let mut qb = QueryBuilder::<Sqlite>::new("WITH k(section_id, weld_id) AS (");
+        qb.push_values(chunk, |mut b, (s, w)| {
+            b.push_bind(*s).push_bind(*w);
+        });
+        qb.push(")");
+        qb.push(REFRESH);
+        qb.build().execute(&mut *conn).await?;
+    }
+    Ok(())
+}
+
+/// Rewrites the `welds` rows of the welds of the given measurements (after their results
+/// were written).
+pub async fn refresh_measurements(
+    conn: &mut SqliteConnection,
+    measurement_ids: &[&str],
+) -> Result<(), StoreError> {
+    for chunk in measurement_ids.chunks(ID_CHUNK) {
+        let mut qb = QueryBuilder::<Sqlite>::new(
+            "WITH k(section_id, weld_id) AS (SELECT DISTINCT section_id, weld_id \
+             FROM measurements WHERE measurement_id IN (",
+        );
+        let mut sep = qb.separated(", ");
+        for id in chunk {
+            sep.push_bind(*id);
+        }
+        qb.push("))");
+        qb.push(REFRESH);
+        qb.build().execute(&mut *conn).await?;
+    }
+    Ok(())
+}
+
+/// Rewrites the `welds` rows of a section whose summary is not at its current line speed
+/// (after the line speed changed; the re-computation then writes the new results).
+pub async fn refresh_line_speed(
+    conn: &mut SqliteConnection,
+    section_id: &str,
+) -> Result<(), StoreError> {
     let sql = format!(
-        "WITH latest AS (
-            SELECT measurement_id, weld_id, measured_at, position_km, rail_side,
-                   max_abs_inclination_25mm_mrad, computed_at,
-                   COUNT(*) OVER (PARTITION BY weld_id) AS measurement_count,
-                   ROW_NUMBER() OVER (PARTITION BY weld_id ORDER BY measured_at DESC, measurement_id DESC) AS rn
-            FROM measurements WHERE section_id = ?1
-        ), rows AS (
-            SELECT l.weld_id, l.measurement_id, l.measured_at, l.position_km, l.rail_side,
-                   l.measurement_count, l.max_abs_inclination_25mm_mrad, l.computed_at,
-                   MAX(r.max_abs_force_kn) AS max_abs_force_kn, MAX(r.daf) AS daf, MAX(r.qi) AS qi,
-                   MAX(r.contact_loss) AS contact_loss
-            FROM latest l
-            LEFT JOIN results r ON r.measurement_id = l.measurement_id AND r.speed_kmh = ?2
-            WHERE l.rn = 1
-            GROUP BY l.measurement_id
-        )
-        SELECT * FROM rows
-        WHERE (?3 IS NULL OR qi > ?3) AND (?4 IS NULL OR max_abs_force_kn > ?4)
-          AND (?5 IS NULL OR contact_loss = ?5)
-        ORDER BY {col} {dir} NULLS LAST, weld_id ASC
-        LIMIT ?6 OFFSET ?7",
-        col = key.column(),
-        dir = if desc { "DESC" } else { "ASC" },
+        "WITH k(section_id, weld_id) AS (SELECT w.section_id, w.weld_id FROM welds w \
+         JOIN sections s ON s.section_id = w.section_id \
+         WHERE w.section_id = ?1 AND w.line_speed_kmh IS NOT s.line_speed_kmh) {REFRESH}"
     );
-    Ok(sqlx::query_as(&sql)
-        .bind(&q.section_id)
-        .bind(q.speed_kmh)
-        .bind(q.qi_gt)
-        .bind(q.force_gt_kn)
-        .bind(q.contact_loss)
-        .bind(q.limit)
-        .bind(q.offset)
-        .fetch_all(pool)
-        .await?)
+    sqlx::query(&sql)
+        .bind(section_id)
+        .execute(&mut *conn)
+        .await?;
+    Ok(())
+}
+
+/// The columns of a [`WeldRow`] in `welds`.
+const ROW_COLUMNS: &str = "weld_id, measurement_id, measured_at, position_km, rail_side, \
+     measurement_count, max_abs_inclination_25mm_mrad, max_abs_force_kn, daf, qi, contact_loss, \
+     computed_at";
+
+/// One page of the weld list. At the section's line speed it reads `welds` alone, in the
+/// order of one of its indexes (the first page reads about a page of rows, whatever the
+/// section's size); at another speed it joins the results at that speed.
+pub async fn list(pool: &SqlitePool, q: &WeldQuery) -> Result<Vec<WeldRow>, StoreError> {
+    let line_speed: Option<(f64,)> =
+        sqlx::query_as("SELECT line_speed_kmh FROM sections WHERE section_id = ?")
+            .bind(&q.section_id)
+            .fetch_optional(pool)
+            .await?;
+    let (key, desc) = q.sort;
+    let mut qb = QueryBuilder::<Sqlite>::new("SELECT ");
+    if line_speed.is_some_and(|(v,)| v == q.speed_kmh) {
+        qb.push(ROW_COLUMNS);
+        qb.push(" FROM welds WHERE section_id = ");
+        qb.push_bind(q.section_id.as_str());
+    } else {
+        qb.push(
+            "* FROM (SELECT w.weld_id, w.measurement_id, w.measured_at, w.position_km, \
+             w.rail_side, w.measurement_count, w.max_abs_inclination_25mm_mrad, \
+             MAX(r.max_abs_force_kn) AS max_abs_force_kn, MAX(r.daf) AS daf, MAX(r.qi) AS qi, \
+             MAX(r.contact_loss) AS contact_loss, w.computed_at \
+             FROM welds w LEFT JOIN results r \
+             ON r.measurement_id = w.measurement_id AND r.speed_kmh = ",
+        );
+        qb.push_bind(q.speed_kmh);
+        qb.push(" WHERE w.section_id = ");
+        qb.push_bind(q.section_id.as_str());
+        qb.push(" GROUP BY w.weld_id) WHERE true");
+    }
+    // A filter on another column than the sort's is checked row by row (`+col`: no index
+    // range on it), so that SQLite reads the rows in the order of the sort's index and stops
+    // after a page; on the sort's own column it bounds that index's range.
+    // `contact_loss` leads an index with each worst-first sort.
+    let loss_index = desc && matches!(key, WeldSort::MaxAbsForce | WeldSort::Qi);
+    let term = |col: &str| {
+        if col == key.column() || (col == "contact_loss" && loss_index) {
+            format!(" AND {col}")
+        } else {
+            format!(" AND +{col}")
+        }
+    };
+    if let Some(v) = q.qi_gt {
+        qb.push(term("qi")).push(" > ").push_bind(v);
+    }
+    if let Some(v) = q.force_gt_kn {
+        qb.push(term("max_abs_force_kn")).push(" > ").push_bind(v);
+    }
+    if let Some(v) = q.contact_loss {
+        qb.push(term("contact_loss")).push(" = ").push_bind(v);
+    }
+    qb.push(" ORDER BY ").push(order_by(key, desc));
+    qb.push(" LIMIT ").push_bind(q.limit);
+    qb.push(" OFFSET ").push_bind(q.offset);
+    Ok(qb.build_query_as().fetch_all(pool).await?)
+}
+
+/// `ORDER BY` of a sort, NULLs last, ties by ascending weld id, written as the `welds`
+/// indexes are (migration 0004) so that SQLite reads the first page in index order.
+fn order_by(key: WeldSort, desc: bool) -> String {
+    let col = key.column();
+    match (key, desc) {
+        (WeldSort::WeldId, true) => "weld_id DESC".into(),
+        (WeldSort::WeldId, false) => "weld_id ASC".into(),
+        // NULLs sort first in SQLite, so last in descending order.
+        (_, true) => format!("{col} DESC, weld_id ASC"),
+        (WeldSort::MeasuredAt, false) => "measured_at ASC, weld_id ASC".into(),
+        (_, false) => format!("{col} IS NULL, {col} ASC, weld_id ASC"),
+    }
 }
 
 #[cfg(test)]

@@ -1,0 +1,322 @@
+//! Benchmark: the maintenance list (`GET /api/v1/sections/{id}/welds`) of one section of
+//! 100 000 welds, first page of 50, for each sort and a few filters (goal: p50 ≤ 5 ms,
+//! independent of the section size).
+//!
+//! `cargo bench --bench maintenance [-- WELDS]` prints one JSON line per case with p50/p99 of
+//! `store::welds::list` (the `welds` table, migration 0004) and of the former definition (a
+//! `ROW_NUMBER` window over every measurement of the section, kept here verbatim as the
+//! reference), and checks that both return the same page.
+//!
+//! The section is filled through the store's own write functions (`measurements::insert_many`
+//! in an upload transaction, `results::write` as the workers' writer does), so the `welds`
+//! table is maintained exactly as in service; the rows are synthetic (8 samples, forces drawn
+//! from a fixed-seed generator), no engine runs. One weld in ten is measured twice, one
+//! measurement in twenty is left uncomputed (null summary), results at 2 speeds × 2 directions.
+
+use std::time::Instant;
+use weldforce::analysis::{SpeedResult, WeldAnalysis};
+use weldforce::model::{Direction, TrackParams, VehicleParams};
+use weldforce::store::measurements::{self, NewMeasurement};
+use weldforce::store::results::{self, Computed};
+use weldforce::store::sections::{self, Section};
+use weldforce::store::welds::{self, WeldQuery, WeldRow, WeldSort};
+
+const SECTION: &str = "bench-maint";
+const LINE_SPEED: f64 = 100.0;
+const OTHER_SPEED: f64 = 80.0;
+
+/// The maintenance list before migration 0004 (src/store/welds.rs at that time).
+fn old_sql(col: &str, desc: bool) -> String {
+    format!(
+        "WITH latest AS (
+            SELECT measurement_id, weld_id, measured_at, position_km, rail_side,
+                   max_abs_inclination_25mm_mrad, computed_at,
+                   COUNT(*) OVER (PARTITION BY weld_id) AS measurement_count,
+                   ROW_NUMBER() OVER (PARTITION BY weld_id ORDER BY measured_at DESC, measurement_id DESC) AS rn
+            FROM measurements WHERE section_id = ?1
+        ), rows AS (
+            SELECT l.weld_id, l.measurement_id, l.measured_at, l.position_km, l.rail_side,
+                   l.measurement_count, l.max_abs_inclination_25mm_mrad, l.computed_at,
+                   MAX(r.max_abs_force_kn) AS max_abs_force_kn, MAX(r.daf) AS daf, MAX(r.qi) AS qi,
+                   MAX(r.contact_loss) AS contact_loss
+            FROM latest l
+            LEFT JOIN results r ON r.measurement_id = l.measurement_id AND r.speed_kmh = ?2
+            WHERE l.rn = 1
+            GROUP BY l.measurement_id
+        )
+        SELECT * FROM rows
+        WHERE (?3 IS NULL OR qi > ?3) AND (?4 IS NULL OR max_abs_force_kn > ?4)
+          AND (?5 IS NULL OR contact_loss = ?5)
+        ORDER BY {col} {dir} NULLS LAST, weld_id ASC
+        LIMIT ?6 OFFSET ?7",
+        dir = if desc { "DESC" } else { "ASC" },
+    )
+}
+
+async fn old_list(pool: &sqlx::SqlitePool, q: &WeldQuery, col: &str) -> Vec<WeldRow> {
+    sqlx::query_as(&old_sql(col, q.sort.1))
+        .bind(&q.section_id)
+        .bind(q.speed_kmh)
+        .bind(q.qi_gt)
+        .bind(q.force_gt_kn)
+        .bind(q.contact_loss)
+        .bind(q.limit)
+        .bind(q.offset)
+        .fetch_all(pool)
+        .await
+        .expect("old query")
+}
+
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+fn pct(mut v: Vec<f64>, p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+async fn fill(pool: &sqlx::SqlitePool, n: usize) -> Result<(), Box<dyn std::error::Error>> {
+    let now = weldforce::store::now_text();
+    sections::insert(
+        pool,
+        &Section {
+            section_id: SECTION.into(),
+            name: "bench".into(),
+            line_speed_kmh: LINE_SPEED,
+            rail: "54E1".into(),
+            vehicle: VehicleParams::default(),
+            track: TrackParams::default(),
+            created_at: now.clone(),
+            updated_at: now.clone(),
+        },
+    )
+    .await?;
+    let mut rng = Rng(9);
+    let mut all = Vec::new();
+    for w in 0..n {
+        let copies = if w % 10 == 0 { 2 } else { 1 };
+        for c in 0..copies {
+            let inc = 0.5 + 6.0 * rng.next();
+            all.push(NewMeasurement {
+                measurement_id: format!("m{w:06}-{c}"),
+                section_id: SECTION.into(),
+                weld_id: format!("w{w:06}"),
+                measured_at: format!("2026-0{}-01T10:00:00Z", 1 + c + (w % 3)),
+                position_km: Some(w as f64 * 0.05),
+                rail_side: Some(if w % 2 == 0 { "left" } else { "right" }.into()),
+                sample_interval_mm: 5.0,
+                x0_mm: 0.0,
+                heights_mm: vec![0.0; 8],
+                content_sha256: format!("{w}-{c}"),
+                max_abs_inclination_mrad: inc,
+                max_abs_inclination_25mm_mrad: inc * 0.8,
+            });
+        }
+    }
+    for chunk in all.chunks(10_000) {
+        let mut tx = pool.begin().await?;
+        let refs: Vec<&NewMeasurement> = chunk.iter().collect();
+        measurements::insert_many(&mut tx, &refs, &now).await?;
+        tx.commit().await?;
+    }
+    let computed: Vec<Computed> = all
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| i % 20 != 7)
+        .map(|(_, m)| {
+            let mut res = Vec::new();
+            for speed in [OTHER_SPEED, LINE_SPEED] {
+                for direction in [Direction::Forward, Direction::Reverse] {
+                    let f = 0.19 * speed * m.max_abs_inclination_mrad * (0.8 + 0.4 * rng.next());
+                    res.push(SpeedResult {
+                        speed_kmh: speed,
+                        direction,
+                        max_force_kn: 100.0 + f,
+                        min_force_kn: 100.0 - f,
+                        max_abs_force_kn: 100.0 + f,
+                        time_of_max_ms: 1.0,
+                        position_of_max_mm: 10.0,
+                        daf: 1.0 + f / 100.0,
+                        contact_loss: f > 100.0,
+                        outside_linear_range: false,
+                        qi: f / 40.0,
+                    });
+                }
+            }
+            Computed {
+                measurement_id: m.measurement_id.clone(),
+                line_speed_kmh: LINE_SPEED,
+                analysis: WeldAnalysis {
+                    samples: 8,
+                    sample_interval_mm: 5.0,
+                    max_abs_inclination_mrad: m.max_abs_inclination_mrad,
+                    max_abs_inclination_25mm_mrad: m.max_abs_inclination_25mm_mrad,
+                    results: res,
+                },
+            }
+        })
+        .collect();
+    for chunk in computed.chunks(5_000) {
+        let mut tx = pool.begin().await?;
+        let refs: Vec<&Computed> = chunk.iter().collect();
+        results::write(&mut tx, &refs, &now).await?;
+        tx.commit().await?;
+    }
+    Ok(())
+}
+
+#[tokio::main(flavor = "multi_thread")]
+async fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let n: usize = std::env::args()
+        .skip(1)
+        .find_map(|a| a.parse().ok())
+        .unwrap_or(100_000);
+    let dir = tempfile::tempdir()?;
+    let pool = weldforce::store::open(&dir.path().join("bench.db"), 4).await?;
+    let t = Instant::now();
+    fill(&pool, n).await?;
+    eprintln!("filled {n} welds in {:.1} s", t.elapsed().as_secs_f64());
+    let base = WeldQuery {
+        section_id: SECTION.into(),
+        speed_kmh: LINE_SPEED,
+        sort: (WeldSort::MaxAbsForce, true),
+        qi_gt: None,
+        force_gt_kn: None,
+        contact_loss: None,
+        limit: 51,
+        offset: 0,
+    };
+    let cases: Vec<(&str, WeldQuery)> = vec![
+        ("-max_abs_force_kn", base.clone()),
+        (
+            "-qi",
+            WeldQuery {
+                sort: (WeldSort::Qi, true),
+                ..base.clone()
+            },
+        ),
+        (
+            "max_abs_force_kn",
+            WeldQuery {
+                sort: (WeldSort::MaxAbsForce, false),
+                ..base.clone()
+            },
+        ),
+        (
+            "qi",
+            WeldQuery {
+                sort: (WeldSort::Qi, false),
+                ..base.clone()
+            },
+        ),
+        (
+            "-measured_at",
+            WeldQuery {
+                sort: (WeldSort::MeasuredAt, true),
+                ..base.clone()
+            },
+        ),
+        (
+            "position_km",
+            WeldQuery {
+                sort: (WeldSort::PositionKm, false),
+                ..base.clone()
+            },
+        ),
+        (
+            "weld_id",
+            WeldQuery {
+                sort: (WeldSort::WeldId, false),
+                ..base.clone()
+            },
+        ),
+        (
+            "-max_abs_force_kn&qi_gt=1",
+            WeldQuery {
+                qi_gt: Some(1.0),
+                ..base.clone()
+            },
+        ),
+        (
+            "-qi&force_gt_kn=150",
+            WeldQuery {
+                sort: (WeldSort::Qi, true),
+                force_gt_kn: Some(150.0),
+                ..base.clone()
+            },
+        ),
+        (
+            "-max_abs_force_kn&contact_loss=true",
+            WeldQuery {
+                contact_loss: Some(true),
+                ..base.clone()
+            },
+        ),
+        (
+            "-qi&contact_loss=false",
+            WeldQuery {
+                sort: (WeldSort::Qi, true),
+                contact_loss: Some(false),
+                ..base.clone()
+            },
+        ),
+        (
+            "-max_abs_force_kn&speed_kmh=80",
+            WeldQuery {
+                speed_kmh: OTHER_SPEED,
+                ..base.clone()
+            },
+        ),
+        (
+            "-max_abs_force_kn&cursor=offset 5000",
+            WeldQuery {
+                offset: 5000,
+                ..base.clone()
+            },
+        ),
+    ];
+    let cols = |s: WeldSort| match s {
+        WeldSort::MaxAbsForce => "max_abs_force_kn",
+        WeldSort::Qi => "qi",
+        WeldSort::WeldId => "weld_id",
+        WeldSort::MeasuredAt => "measured_at",
+        WeldSort::PositionKm => "position_km",
+    };
+    for (name, q) in &cases {
+        let col = cols(q.sort.0);
+        let (mut old, mut new) = (vec![], vec![]);
+        let reference = old_list(&pool, q, col).await;
+        for _ in 0..3 {
+            let t = Instant::now();
+            old_list(&pool, q, col).await;
+            old.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        let mut page = Vec::new();
+        for _ in 0..200 {
+            let t = Instant::now();
+            page = welds::list(&pool, q).await?;
+            new.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        assert_eq!(
+            page, reference,
+            "{name}: the welds table must answer as the old query"
+        );
+        println!(
+            "{{\"case\":\"{name}\",\"welds\":{n},\"rows\":{},\"old_p50_ms\":{:.2},\"old_max_ms\":{:.2},\"new_p50_ms\":{:.3},\"new_p99_ms\":{:.3}}}",
+            page.len(),
+            pct(old.clone(), 0.5),
+            pct(old, 1.0),
+            pct(new.clone(), 0.5),
+            pct(new, 0.99)
+        );
+    }
+    Ok(())
+}
