@@ -13,6 +13,9 @@
 //! from a fixed-seed generator), no engine runs. One weld in ten is measured twice, one
 //! measurement in twenty is left uncomputed (null summary), results at 2 speeds × 2 directions.
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use std::time::Instant;
 use weldforce::analysis::{SpeedResult, WeldAnalysis};
 use weldforce::model::{Direction, TrackParams, VehicleParams};
@@ -25,32 +28,9 @@ const SECTION: &str = "bench-maint";
 const LINE_SPEED: f64 = 100.0;
 const OTHER_SPEED: f64 = 80.0;
 
-/// The maintenance list before migration 0004 (src/store/welds.rs at that time).
+/// The maintenance list before migration 0004, the reference of every case.
 fn old_sql(col: &str, desc: bool) -> String {
-    format!(
-        "WITH latest AS (
-            SELECT measurement_id, weld_id, measured_at, position_km, rail_side,
-                   max_abs_inclination_25mm_mrad, computed_at,
-                   COUNT(*) OVER (PARTITION BY weld_id) AS measurement_count,
-                   ROW_NUMBER() OVER (PARTITION BY weld_id ORDER BY measured_at DESC, measurement_id DESC) AS rn
-            FROM measurements WHERE section_id = ?1
-        ), rows AS (
-            SELECT l.weld_id, l.measurement_id, l.measured_at, l.position_km, l.rail_side,
-                   l.measurement_count, l.max_abs_inclination_25mm_mrad, l.computed_at,
-                   MAX(r.max_abs_force_kn) AS max_abs_force_kn, MAX(r.daf) AS daf, MAX(r.qi) AS qi,
-                   MAX(r.contact_loss) AS contact_loss
-            FROM latest l
-            LEFT JOIN results r ON r.measurement_id = l.measurement_id AND r.speed_kmh = ?2
-            WHERE l.rn = 1
-            GROUP BY l.measurement_id
-        )
-        SELECT * FROM rows
-        WHERE (?3 IS NULL OR qi > ?3) AND (?4 IS NULL OR max_abs_force_kn > ?4)
-          AND (?5 IS NULL OR contact_loss = ?5)
-        ORDER BY {col} {dir} NULLS LAST, weld_id ASC
-        LIMIT ?6 OFFSET ?7",
-        dir = if desc { "DESC" } else { "ASC" },
-    )
+    common::old_maintenance_list_sql(col, desc)
 }
 
 async fn old_list(pool: &sqlx::SqlitePool, q: &WeldQuery, col: &str) -> Vec<WeldRow> {

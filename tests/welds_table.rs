@@ -3,6 +3,8 @@
 //! change; and the maintenance list read from it answers exactly as the former
 //! `ROW_NUMBER` definition, kept here as the reference.
 
+mod common;
+
 use sqlx::SqlitePool;
 use weldforce::analysis::{SpeedResult, WeldAnalysis};
 use weldforce::model::{Direction, TrackParams, VehicleParams};
@@ -218,30 +220,7 @@ async fn reference(pool: &SqlitePool, q: &WeldQuery) -> Vec<WeldRow> {
         WeldSort::MeasuredAt => "measured_at",
         WeldSort::PositionKm => "position_km",
     };
-    let sql = format!(
-        "WITH latest AS (
-            SELECT measurement_id, weld_id, measured_at, position_km, rail_side,
-                   max_abs_inclination_25mm_mrad, computed_at,
-                   COUNT(*) OVER (PARTITION BY weld_id) AS measurement_count,
-                   ROW_NUMBER() OVER (PARTITION BY weld_id ORDER BY measured_at DESC, measurement_id DESC) AS rn
-            FROM measurements WHERE section_id = ?1
-        ), rows AS (
-            SELECT l.weld_id, l.measurement_id, l.measured_at, l.position_km, l.rail_side,
-                   l.measurement_count, l.max_abs_inclination_25mm_mrad, l.computed_at,
-                   MAX(r.max_abs_force_kn) AS max_abs_force_kn, MAX(r.daf) AS daf, MAX(r.qi) AS qi,
-                   MAX(r.contact_loss) AS contact_loss
-            FROM latest l
-            LEFT JOIN results r ON r.measurement_id = l.measurement_id AND r.speed_kmh = ?2
-            WHERE l.rn = 1
-            GROUP BY l.measurement_id
-        )
-        SELECT * FROM rows
-        WHERE (?3 IS NULL OR qi > ?3) AND (?4 IS NULL OR max_abs_force_kn > ?4)
-          AND (?5 IS NULL OR contact_loss = ?5)
-        ORDER BY {col} {dir} NULLS LAST, weld_id ASC
-        LIMIT ?6 OFFSET ?7",
-        dir = if q.sort.1 { "DESC" } else { "ASC" },
-    );
+    let sql = common::old_maintenance_list_sql(col, q.sort.1);
     sqlx::query_as(&sql)
         .bind(&q.section_id)
         .bind(q.speed_kmh)
