@@ -37,16 +37,12 @@ CREATE TABLE welds (
     PRIMARY KEY (section_id, weld_id)
 );
 
--- The sorts of the maintenance list, first page read in index order: descending (NULLs last
--- is SQLite's order for DESC) and ascending with NULLs last (the `IS NULL` key first).
+-- The worst-first sorts of the maintenance list, first page read in index order (NULLs last
+-- is SQLite's order for DESC). Every index costs the upload and the workers' writer on every
+-- row (with all ten sort indexes, 100 000 welds took 40 s from upload to the last result
+-- instead of 23 s), so the rarer sorts (ascending, by date or position) sort the section.
 CREATE INDEX welds_force_desc ON welds (section_id, max_abs_force_kn DESC, weld_id);
-CREATE INDEX welds_force_asc ON welds (section_id, max_abs_force_kn IS NULL, max_abs_force_kn, weld_id);
 CREATE INDEX welds_qi_desc ON welds (section_id, qi DESC, weld_id);
-CREATE INDEX welds_qi_asc ON welds (section_id, qi IS NULL, qi, weld_id);
-CREATE INDEX welds_measured_desc ON welds (section_id, measured_at DESC, weld_id);
-CREATE INDEX welds_measured_asc ON welds (section_id, measured_at, weld_id);
-CREATE INDEX welds_position_desc ON welds (section_id, position_km DESC, weld_id);
-CREATE INDEX welds_position_asc ON welds (section_id, position_km IS NULL, position_km, weld_id);
 -- The contact-loss filter with the worst-first sorts (loss and high forces go together, so
 -- a row-by-row check would skip every weld with loss to find the first without).
 CREATE INDEX welds_loss_force_desc ON welds (section_id, contact_loss, max_abs_force_kn DESC, weld_id);
