@@ -17,11 +17,6 @@
 mod common;
 
 use std::time::Instant;
-use weldforce::analysis::{SpeedResult, WeldAnalysis};
-use weldforce::model::{Direction, TrackParams, VehicleParams};
-use weldforce::store::measurements::{self, NewMeasurement};
-use weldforce::store::results::{self, Computed};
-use weldforce::store::sections::{self, Section};
 use weldforce::store::welds::{self, WeldQuery, WeldRow, WeldSort};
 
 const SECTION: &str = "bench-maint";
@@ -47,112 +42,6 @@ async fn old_list(pool: &sqlx::SqlitePool, q: &WeldQuery, col: &str) -> Vec<Weld
         .expect("old query")
 }
 
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
-fn pct(mut v: Vec<f64>, p: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * p).round() as usize]
-}
-
-async fn fill(pool: &sqlx::SqlitePool, n: usize) -> Result<(), Box<dyn std::error::Error>> {
-    let now = weldforce::store::now_text();
-    sections::insert(
-        pool,
-        &Section {
-            section_id: SECTION.into(),
-            name: "bench".into(),
-            line_speed_kmh: LINE_SPEED,
-            rail: "54E1".into(),
-            vehicle: VehicleParams::default(),
-            track: TrackParams::default(),
-            created_at: now.clone(),
-            updated_at: now.clone(),
-        },
-    )
-    .await?;
-    let mut rng = Rng(9);
-    let mut all = Vec::new();
-    for w in 0..n {
-        let copies = if w % 10 == 0 { 2 } else { 1 };
-        for c in 0..copies {
-            let inc = 0.5 + 6.0 * rng.next();
-            all.push(NewMeasurement {
-                measurement_id: format!("m{w:06}-{c}"),
-                section_id: SECTION.into(),
-                weld_id: format!("w{w:06}"),
-                measured_at: format!("2026-0{}-01T10:00:00Z", 1 + c + (w % 3)),
-                position_km: Some(w as f64 * 0.05),
-                rail_side: Some(if w % 2 == 0 { "left" } else { "right" }.into()),
-                sample_interval_mm: 5.0,
-                x0_mm: 0.0,
-                heights_mm: vec![0.0; 8],
-                content_sha256: format!("{w}-{c}"),
-                max_abs_inclination_mrad: inc,
-                max_abs_inclination_25mm_mrad: inc * 0.8,
-            });
-        }
-    }
-    for chunk in all.chunks(10_000) {
-        let mut tx = pool.begin().await?;
-        let refs: Vec<&NewMeasurement> = chunk.iter().collect();
-        measurements::insert_many(&mut tx, &refs, &now).await?;
-        tx.commit().await?;
-    }
-    let computed: Vec<Computed> = all
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| i % 20 != 7)
-        .map(|(_, m)| {
-            let mut res = Vec::new();
-            for speed in [OTHER_SPEED, LINE_SPEED] {
-                for direction in [Direction::Forward, Direction::Reverse] {
-                    let f = 0.19 * speed * m.max_abs_inclination_mrad * (0.8 + 0.4 * rng.next());
-                    res.push(SpeedResult {
-                        speed_kmh: speed,
-                        direction,
-                        max_force_kn: 100.0 + f,
-                        min_force_kn: 100.0 - f,
-                        max_abs_force_kn: 100.0 + f,
-                        time_of_max_ms: 1.0,
-                        position_of_max_mm: 10.0,
-                        daf: 1.0 + f / 100.0,
-                        contact_loss: f > 100.0,
-                        outside_linear_range: false,
-                        qi: f / 40.0,
-                    });
-                }
-            }
-            Computed {
-                measurement_id: m.measurement_id.clone(),
-                line_speed_kmh: LINE_SPEED,
-                analysis: WeldAnalysis {
-                    samples: 8,
-                    sample_interval_mm: 5.0,
-                    max_abs_inclination_mrad: m.max_abs_inclination_mrad,
-                    max_abs_inclination_25mm_mrad: m.max_abs_inclination_25mm_mrad,
-                    results: res,
-                },
-            }
-        })
-        .collect();
-    for chunk in computed.chunks(5_000) {
-        let mut tx = pool.begin().await?;
-        let refs: Vec<&Computed> = chunk.iter().collect();
-        results::write(&mut tx, &refs, &now).await?;
-        tx.commit().await?;
-    }
-    Ok(())
-}
-
 #[tokio::main(flavor = "multi_thread")]
 async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let n: usize = std::env::args()
@@ -162,7 +51,8 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = tempfile::tempdir()?;
     let pool = weldforce::store::open(&dir.path().join("bench.db"), 4).await?;
     let t = Instant::now();
-    fill(&pool, n).await?;
+    common::synthetic::fill_section(&pool, SECTION, LINE_SPEED, &[OTHER_SPEED, LINE_SPEED], n, 9)
+        .await?;
     eprintln!("filled {n} welds in {:.1} s", t.elapsed().as_secs_f64());
     let base = WeldQuery {
         section_id: SECTION.into(),
@@ -292,10 +182,10 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!(
             "{{\"case\":\"{name}\",\"welds\":{n},\"rows\":{},\"old_p50_ms\":{:.2},\"old_max_ms\":{:.2},\"new_p50_ms\":{:.3},\"new_p99_ms\":{:.3}}}",
             page.len(),
-            pct(old.clone(), 0.5),
-            pct(old, 1.0),
-            pct(new.clone(), 0.5),
-            pct(new, 0.99)
+            common::synthetic::pct(old.clone(), 0.5),
+            common::synthetic::pct(old, 1.0),
+            common::synthetic::pct(new.clone(), 0.5),
+            common::synthetic::pct(new, 0.99)
         );
     }
     Ok(())

@@ -10,6 +10,7 @@ pub mod app;
 pub mod cli;
 pub mod dashboard;
 pub mod geometry;
+pub mod http;
 pub mod jobs;
 pub mod model;
 pub mod stats;

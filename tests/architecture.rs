@@ -1,10 +1,12 @@
 //! The layering of DESIGN.md ("The flow"), checked on the sources: a module may name
-//! (`crate::…`) only modules of its own layer or below. Unit tests (`#[cfg(test)]` to the
-//! end of a file) may use the synthetic generator and are not checked.
+//! (`crate::…`) only modules of its own layer or below, and the two edges of one layer never
+//! name each other. Unit tests (`#[cfg(test)]` to the end of a file) may use the synthetic
+//! generator and are not checked.
 //!
 //! Layers, bottom up: model, geometry → synth → analysis, stats → store → jobs → app →
-//! api → dashboard → web → cli. The dashboard uses the API's HTTP plumbing (problem+json
-//! errors, auth extractors), never the other way; `web` composes the two routers.
+//! http → api, dashboard → web → cli. `http` is the plumbing both edges share (problem+json
+//! errors, auth extractors, request ids and logs, the accept loop); `api` and `dashboard`
+//! are siblings on it, and `web` composes their routers.
 
 use std::path::{Path, PathBuf};
 
@@ -16,13 +18,16 @@ fn layer(module: &str) -> Option<u8> {
         "store" => 3,
         "jobs" => 4,
         "app" => 5,
-        "api" => 6,
-        "dashboard" => 7,
+        "http" => 6,
+        "api" | "dashboard" => 7,
         "web" => 8,
         "cli" => 9,
         _ => return None,
     })
 }
+
+/// Pairs (module, sibling) of one layer where the module must not name the sibling.
+const APART: &[(&str, &str)] = &[("api", "dashboard"), ("dashboard", "api")];
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).expect("src/ is readable").flatten() {
@@ -73,6 +78,15 @@ fn crate_refs(code: &str) -> Vec<String> {
     out
 }
 
+/// `code` without its comment lines (`//`, `//!`, `///`): a doc link to a higher layer
+/// names it for the reader, not for the compiler.
+fn without_comment_lines(code: &str) -> String {
+    code.lines()
+        .filter(|l| !l.trim_start().starts_with("//"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 #[test]
 fn lower_layers_never_name_higher_ones() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
@@ -84,10 +98,10 @@ fn lower_layers_never_name_higher_ones() {
         let module = module_of(&src, file);
         let Some(own) = layer(&module) else { continue };
         let text = std::fs::read_to_string(file).expect("readable source");
-        let code = text.split("#[cfg(test)]").next().unwrap_or("");
-        for name in crate_refs(code) {
+        let code = without_comment_lines(text.split("#[cfg(test)]").next().unwrap_or(""));
+        for name in crate_refs(&code) {
             if let Some(theirs) = layer(&name) {
-                if theirs > own {
+                if theirs > own || APART.contains(&(module.as_str(), name.as_str())) {
                     violations.push(format!("{} ({module}) names crate::{name}", file.display()));
                 }
             }
@@ -102,5 +116,9 @@ fn the_checker_sees_an_upward_reference() {
     let refs = crate_refs("use crate::api::AppState; use crate::{cli, store::x}; crate::jobs::y()");
     assert_eq!(refs, ["api", "cli", "store", "jobs"]);
     assert!(layer("api") > layer("app") && layer("app") > layer("jobs"));
-    assert!(layer("jobs") > layer("store") && layer("dashboard") > layer("api"));
+    assert!(layer("jobs") > layer("store") && layer("http") > layer("app"));
+    assert!(layer("api") > layer("http") && layer("dashboard") == layer("api"));
+    assert!(APART.contains(&("api", "dashboard")));
+    let code = without_comment_lines("//! see crate::web\n/// [`crate::cli`]\nuse crate::store;");
+    assert_eq!(crate_refs(&code), ["store"]);
 }

@@ -362,3 +362,37 @@ async fn the_migration_backfill_builds_the_same_table() {
     sqlx::raw_sql(backfill).execute(&pool).await.unwrap();
     assert_eq!(dump(pool.clone()).await, maintained);
 }
+
+/// The statistics' population (no date range) is exactly the `welds` table's current
+/// measurements: the scanner's "latest per weld" and the table maintained on write agree.
+#[tokio::test]
+async fn the_statistics_population_is_the_welds_tables_current_measurements() {
+    let (_dir, pool) = db().await;
+    common::synthetic::fill_section(&pool, "pop-a", 100.0, &[80.0, 100.0], 700, 3)
+        .await
+        .expect("fill");
+    common::synthetic::fill_section(&pool, "pop-b", 120.0, &[120.0], 300, 4)
+        .await
+        .expect("fill");
+    for section in ["pop-a", "pop-b"] {
+        let filter = weldforce::store::population::PopulationFilter {
+            section_ids: vec![section.into()],
+            ..Default::default()
+        };
+        let pop = weldforce::store::population::load_compact(&pool, &filter)
+            .await
+            .expect("population");
+        let mut table: Vec<(i64,)> = sqlx::query_as(
+            "SELECT m.rowid FROM welds w JOIN measurements m \
+             ON m.measurement_id = w.measurement_id WHERE w.section_id = ? ORDER BY m.rowid",
+        )
+        .bind(section)
+        .fetch_all(&pool)
+        .await
+        .expect("welds table");
+        table.sort_unstable();
+        let table: Vec<i64> = table.into_iter().map(|(r,)| r).collect();
+        assert_eq!(pop.measurement_rowids, table, "{section}");
+        assert!(pop.pending > 0, "some latest measurements are uncomputed");
+    }
+}

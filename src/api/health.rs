@@ -1,8 +1,9 @@
-//! Liveness, readiness, the OpenAPI document, and the fallbacks for unknown routes.
+//! Liveness, readiness and the OpenAPI document (the fallbacks for unknown routes are
+//! shared plumbing: [`crate::http::fallbacks`]).
 
 use super::{AppError, AppState};
 use axum::extract::State;
-use axum::http::{header, HeaderValue, StatusCode, Uri};
+use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde_json::json;
@@ -37,14 +38,4 @@ pub async fn openapi() -> Response {
         OPENAPI_YAML,
     )
         .into_response()
-}
-
-/// Fallback for unknown paths: 404 problem+json.
-pub async fn not_found(uri: Uri) -> AppError {
-    AppError::not_found(format!("no route for {}", uri.path()))
-}
-
-/// Fallback for a known path with another method: 405 problem+json.
-pub async fn method_not_allowed(uri: Uri) -> AppError {
-    AppError::MethodNotAllowed(format!("{} does not take this method", uri.path()))
 }

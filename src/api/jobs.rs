@@ -2,7 +2,7 @@
 
 use super::validate::clip;
 use super::{ApiPath, AppError, AppState, RequireJobRead};
-use crate::jobs::queue::{self, JobInfo};
+use crate::store::queue::{self, JobInfo};
 use axum::extract::State;
 use axum::Json;
 

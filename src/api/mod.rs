@@ -1,15 +1,13 @@
-//! The HTTP API: handlers by resource ([`routes`]), bearer-token auth, problem+json errors,
-//! Prometheus metrics, request logs and the accept loop ([`server`]).
+//! The HTTP API: handlers by resource ([`routes`]), on the shared plumbing of
+//! [`crate::http`] (auth, problem+json errors, request logs, the accept loop), whose modules
+//! are re-exported here under their former paths.
 
-pub mod auth;
-pub mod error;
 pub mod export;
 mod health;
 mod jobs;
 mod measurements;
 pub mod metrics;
 mod sections;
-pub mod server;
 pub mod statistics;
 mod tokens;
 mod validate;
@@ -19,8 +17,12 @@ pub use crate::app::{
     create_token, test_state, test_state_with, AppState, AuthSettings, Metrics, ServiceConfig,
     DEFAULT_BODY_LIMIT_BYTES, DEFAULT_CACHE_MB, DEFAULT_SPEEDS_KMH,
 };
-pub use auth::{Caller, RequireAdmin, RequireIngest, RequireJobRead, RequireRead, TOKEN_COOKIE};
-pub use error::{ApiJson, ApiPath, ApiQuery, AppError, FieldError, Problem};
+pub use crate::app::{AppError, FieldError};
+pub use crate::http::{auth, error, fallbacks, server};
+pub use crate::http::{
+    ApiJson, ApiPath, ApiQuery, Caller, Problem, RequireAdmin, RequireIngest, RequireJobRead,
+    RequireRead, TOKEN_COOKIE,
+};
 
 use axum::routing::{delete, get, post};
 use axum::Router;
@@ -63,11 +65,4 @@ pub fn routes(state: &AppState) -> Router<AppState> {
         .route("/api/v1/tokens/{token_id}", delete(tokens::revoke))
         .merge(statistics::routes())
         .merge(export::routes())
-}
-
-/// The answers of paths and methods no route has (problem+json 404 and 405).
-pub fn fallbacks(router: Router<AppState>) -> Router<AppState> {
-    router
-        .fallback(health::not_found)
-        .method_not_allowed_fallback(health::method_not_allowed)
 }

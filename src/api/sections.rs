@@ -1,125 +1,16 @@
-//! Track sections: create, list, read, change (a change of parameters or line speed
-//! re-queues the computation of every measurement of the section).
+//! Track sections over HTTP: create, list, read, change ([`crate::app::sections`] holds the
+//! use cases; a change of parameters or line speed re-queues the section's computations).
 
-use super::validate::{
-    check_id, check_label, check_limit, check_range, clip, decode_cursor, encode_cursor,
+use super::validate::{check_limit, decode_cursor, encode_cursor};
+use super::{ApiJson, ApiPath, ApiQuery, AppError, AppState, RequireAdmin, RequireRead};
+use crate::app::sections::{
+    self as use_case, SectionCreate, SectionDetail, SectionPatch, SectionPatched,
 };
-use super::{
-    ApiJson, ApiPath, ApiQuery, AppError, AppState, FieldError, RequireAdmin, RequireRead,
-};
-use crate::analysis::{MAX_SPEED_KMH, MIN_SPEED_KMH};
-use crate::geometry::Profile;
-use crate::jobs::queue::{self, JobKind};
-use crate::jobs::ComputeError;
-use crate::model::{ModelParams, RailPreset, TrackParams, VehicleParams};
 use crate::store::sections::{self, Section};
-use crate::store::{begin_write, measurements, now_text};
 use axum::extract::State;
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::Json;
 use serde::{Deserialize, Serialize};
-
-/// Overrides of single track parameters (SI, unit in the name).
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrackOverrides {
-    bending_stiffness_n_m2: Option<f64>,
-    rail_mass_kg_per_m: Option<f64>,
-    support_stiffness_n_per_m2: Option<f64>,
-}
-
-/// Overrides of single vehicle parameters (SI, unit in the name).
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct VehicleOverrides {
-    wheel_load_n: Option<f64>,
-    wheel_radius_m: Option<f64>,
-    railhead_radius_m: Option<f64>,
-    wheel_mass_kg: Option<f64>,
-    primary_stiffness_n_per_m: Option<f64>,
-    hertz_stiffness_n_per_m: Option<f64>,
-}
-
-fn apply_track(t: &mut TrackParams, o: &TrackOverrides) {
-    if let Some(v) = o.bending_stiffness_n_m2 {
-        t.bending_stiffness_n_m2 = v;
-    }
-    if let Some(v) = o.rail_mass_kg_per_m {
-        t.rail_mass_kg_per_m = v;
-    }
-    if let Some(v) = o.support_stiffness_n_per_m2 {
-        t.support_stiffness_n_per_m2 = v;
-    }
-}
-
-fn apply_vehicle(p: &mut VehicleParams, o: &VehicleOverrides) {
-    if let Some(v) = o.wheel_load_n {
-        p.wheel_load_n = v;
-    }
-    if let Some(v) = o.wheel_radius_m {
-        p.wheel_radius_m = v;
-    }
-    if let Some(v) = o.railhead_radius_m {
-        p.railhead_radius_m = v;
-    }
-    if let Some(v) = o.wheel_mass_kg {
-        p.wheel_mass_kg = v;
-    }
-    if let Some(v) = o.primary_stiffness_n_per_m {
-        p.primary_stiffness_n_per_m = v;
-    }
-    if o.hertz_stiffness_n_per_m.is_some() {
-        p.hertz_stiffness_n_per_m = o.hertz_stiffness_n_per_m;
-    }
-}
-
-/// Body of `POST /api/v1/sections`.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SectionCreate {
-    section_id: String,
-    name: String,
-    line_speed_kmh: f64,
-    #[serde(default)]
-    rail: Option<String>,
-    #[serde(default)]
-    track: Option<TrackOverrides>,
-    #[serde(default)]
-    vehicle: Option<VehicleOverrides>,
-}
-
-/// Body of `PATCH /api/v1/sections/{section_id}`: every field optional.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SectionPatch {
-    #[serde(default)]
-    name: Option<String>,
-    #[serde(default)]
-    line_speed_kmh: Option<f64>,
-    #[serde(default)]
-    rail: Option<String>,
-    #[serde(default)]
-    track: Option<TrackOverrides>,
-    #[serde(default)]
-    vehicle: Option<VehicleOverrides>,
-}
-
-/// A section with its stored counts.
-#[derive(Debug, Serialize)]
-pub struct SectionDetail {
-    #[serde(flatten)]
-    section: Section,
-    measurement_count: i64,
-    weld_count: i64,
-}
-
-/// A changed section and the re-computation it queued, if any.
-#[derive(Debug, Serialize)]
-pub struct SectionPatched {
-    #[serde(flatten)]
-    section: Section,
-    recompute_job_id: Option<String>,
-}
 
 /// Query of the section list.
 #[derive(Debug, Deserialize)]
@@ -137,172 +28,13 @@ pub struct SectionPage {
     next_cursor: Option<String>,
 }
 
-fn parse_rail(rail: &str) -> Result<RailPreset, AppError> {
-    rail.parse::<RailPreset>().map_err(|_| {
-        AppError::invalid_field(
-            "rail",
-            format!("unknown rail '{}' (known: 54E1, 60E1)", clip(rail)),
-        )
-    })
-}
-
-/// Plausible ranges of every parameter (SI): wide enough for any railway, narrow enough to
-/// reject typing errors such as a wheel load in kN or an absurd 1e300.
-const PARAM_RANGES: [(&str, f64, f64); 9] = [
-    ("wheel_load_n", 1e3, 1e6),
-    ("wheel_radius_m", 0.1, 2.0),
-    ("railhead_radius_m", 0.05, 5.0),
-    ("wheel_mass_kg", 10.0, 1e5),
-    ("primary_stiffness_n_per_m", 1e3, 1e10),
-    ("hertz_stiffness_n_per_m", 1e7, 1e12),
-    ("bending_stiffness_n_m2", 1e4, 1e9),
-    ("rail_mass_kg_per_m", 5.0, 500.0),
-    ("support_stiffness_n_per_m2", 1e5, 1e11),
-];
-
-fn check_ranges(p: &ModelParams) -> Vec<FieldError> {
-    let v = &p.vehicle;
-    let t = &p.track;
-    let values = [
-        ("vehicle.wheel_load_n", Some(v.wheel_load_n)),
-        ("vehicle.wheel_radius_m", Some(v.wheel_radius_m)),
-        ("vehicle.railhead_radius_m", Some(v.railhead_radius_m)),
-        ("vehicle.wheel_mass_kg", Some(v.wheel_mass_kg)),
-        (
-            "vehicle.primary_stiffness_n_per_m",
-            Some(v.primary_stiffness_n_per_m),
-        ),
-        ("vehicle.hertz_stiffness_n_per_m", v.hertz_stiffness_n_per_m),
-        (
-            "track.bending_stiffness_n_m2",
-            Some(t.bending_stiffness_n_m2),
-        ),
-        ("track.rail_mass_kg_per_m", Some(t.rail_mass_kg_per_m)),
-        (
-            "track.support_stiffness_n_per_m2",
-            Some(t.support_stiffness_n_per_m2),
-        ),
-    ];
-    values
-        .iter()
-        .zip(PARAM_RANGES)
-        .filter_map(|((field, value), (_, lo, hi))| {
-            let value = (*value)?;
-            check_range(value, lo, hi)
-                .err()
-                .map(|e| FieldError::field(*field, e))
-        })
-        .collect()
-}
-
-/// Checks the parameters and that the model computes with them (a short trial weld), so
-/// a section never holds parameters its measurements cannot be computed with.
-async fn check_params(
-    state: &AppState,
-    params: ModelParams,
-    line_speed_kmh: f64,
-) -> Result<(), AppError> {
-    let errors = check_ranges(&params);
-    if !errors.is_empty() {
-        return Err(AppError::unprocessable(
-            "model parameters out of range",
-            errors,
-        ));
-    }
-    params.validate().map_err(|e| {
-        AppError::unprocessable(
-            format!("parameters: {e}"),
-            vec![FieldError::field("track/vehicle", e.to_string())],
-        )
-    })?;
-    let trial = state
-        .compute
-        .run(move |c| {
-            let z: Vec<f64> = (0..121)
-                .map(|i| if (55..65).contains(&i) { -0.1 } else { 0.0 })
-                .collect();
-            let profile = Profile::from_heights(5.0, z).map_err(|e| e.to_string())?;
-            c.analyze(&params, &profile, &[line_speed_kmh])
-                .map(|_| ())
-                .map_err(|e| e.to_string())
-        })
-        .await;
-    // A panic of the trial (caught on the pool) comes from these parameters: refuse them.
-    let trial = match trial {
-        Ok(r) => r,
-        Err(ComputeError::Panicked(msg)) => Err(msg),
-        Err(e) => return Err(AppError::internal(e.to_string())),
-    };
-    trial.map_err(|e| {
-        AppError::unprocessable(
-            format!("the model cannot compute with these parameters: {e}"),
-            vec![FieldError::field("track/vehicle", e)],
-        )
-    })
-}
-
-fn check_line_speed(v: f64) -> Result<(), AppError> {
-    check_range(v, MIN_SPEED_KMH, MAX_SPEED_KMH)
-        .map_err(|e| AppError::invalid_field("line_speed_kmh", e))
-}
-
 /// `POST /api/v1/sections`.
 pub async fn create(
     State(state): State<AppState>,
     _admin: RequireAdmin,
     ApiJson(body): ApiJson<SectionCreate>,
 ) -> Result<(StatusCode, HeaderMap, Json<Section>), AppError> {
-    let mut errors = Vec::new();
-    if let Err(e) = check_id(&body.section_id) {
-        errors.push(FieldError::field("section_id", e));
-    }
-    if let Err(e) = check_label(&body.name, 200) {
-        errors.push(FieldError::field("name", e));
-    }
-    if let Err(e) = check_range(body.line_speed_kmh, MIN_SPEED_KMH, MAX_SPEED_KMH) {
-        errors.push(FieldError::field("line_speed_kmh", e));
-    }
-    let rail = match body.rail.as_deref().map(parse_rail).transpose() {
-        Ok(r) => r.unwrap_or_default(),
-        Err(_) => {
-            errors.push(FieldError::field(
-                "rail",
-                format!(
-                    "unknown rail '{}' (known: 54E1, 60E1)",
-                    clip(body.rail.as_deref().unwrap_or_default())
-                ),
-            ));
-            RailPreset::default()
-        }
-    };
-    if !errors.is_empty() {
-        return Err(AppError::unprocessable("the section is invalid", errors));
-    }
-    let mut params = ModelParams::with_rail(rail);
-    if let Some(t) = &body.track {
-        apply_track(&mut params.track, t);
-    }
-    if let Some(v) = &body.vehicle {
-        apply_vehicle(&mut params.vehicle, v);
-    }
-    check_params(&state, params, body.line_speed_kmh).await?;
-    let now = now_text();
-    let section = Section {
-        section_id: body.section_id,
-        name: body.name,
-        line_speed_kmh: body.line_speed_kmh,
-        rail: rail.as_str().to_string(),
-        vehicle: params.vehicle,
-        track: params.track,
-        created_at: now.clone(),
-        updated_at: now,
-    };
-    if !sections::insert(&state.db, &section).await? {
-        return Err(AppError::conflict(
-            format!("section '{}' already exists", section.section_id),
-            vec![FieldError::field("section_id", "already exists")],
-        ));
-    }
+    let section = use_case::create(&state, body).await?;
     let mut headers = HeaderMap::new();
     if let Ok(v) = HeaderValue::from_str(&format!("/api/v1/sections/{}", section.section_id)) {
         headers.insert(header::LOCATION, v);
@@ -330,17 +62,7 @@ pub async fn get_one(
     _auth: RequireRead,
     ApiPath(section_id): ApiPath<String>,
 ) -> Result<Json<SectionDetail>, AppError> {
-    let section = sections::get(&state.db, &section_id)
-        .await?
-        .ok_or_else(|| {
-            AppError::not_found(format!("section '{}' does not exist", clip(&section_id)))
-        })?;
-    let (measurement_count, weld_count) = sections::counts(&state.db, &section_id).await?;
-    Ok(Json(SectionDetail {
-        section,
-        measurement_count,
-        weld_count,
-    }))
+    Ok(Json(use_case::detail(&state, &section_id).await?))
 }
 
 /// `PATCH /api/v1/sections/{section_id}`.
@@ -350,70 +72,5 @@ pub async fn patch(
     ApiPath(section_id): ApiPath<String>,
     ApiJson(body): ApiJson<SectionPatch>,
 ) -> Result<Json<SectionPatched>, AppError> {
-    let original = sections::get(&state.db, &section_id)
-        .await?
-        .ok_or_else(|| {
-            AppError::not_found(format!("section '{}' does not exist", clip(&section_id)))
-        })?;
-    let mut section = original.clone();
-    let before = (section.params(), section.line_speed_kmh);
-    if let Some(name) = &body.name {
-        check_label(name, 200).map_err(|e| AppError::invalid_field("name", e))?;
-        section.name = name.clone();
-    }
-    if let Some(v) = body.line_speed_kmh {
-        check_line_speed(v)?;
-        section.line_speed_kmh = v;
-    }
-    let mut params = section.params();
-    if let Some(rail) = &body.rail {
-        // A new rail resets the track to that preset; track overrides in the same body apply on top.
-        let preset = parse_rail(rail)?;
-        params.track = preset.track();
-        section.rail = preset.as_str().to_string();
-    }
-    if let Some(t) = &body.track {
-        apply_track(&mut params.track, t);
-    }
-    if let Some(v) = &body.vehicle {
-        apply_vehicle(&mut params.vehicle, v);
-    }
-    let changed = (params, section.line_speed_kmh) != before;
-    if changed {
-        check_params(&state, params, section.line_speed_kmh).await?;
-    }
-    section.vehicle = params.vehicle;
-    section.track = params.track;
-    section.updated_at = now_text();
-    let mut tx = begin_write(&state.db).await?;
-    // The change was computed from `original` outside the write lock (the trial computation
-    // must not hold it): if another PATCH committed meanwhile, refuse rather than lose it.
-    if sections::get(&mut *tx, &section_id).await?.as_ref() != Some(&original) {
-        tx.rollback().await?;
-        return Err(AppError::conflict(
-            format!(
-                "section '{}' was changed by another request meanwhile; nothing was changed, retry",
-                clip(&section_id)
-            ),
-            vec![],
-        ));
-    }
-    sections::update(&mut tx, &section).await?;
-    let mut recompute_job_id = None;
-    if changed {
-        let ids = measurements::ids_of_section(&mut tx, &section_id).await?;
-        if !ids.is_empty() {
-            let refs: Vec<&str> = ids.iter().map(String::as_str).collect();
-            recompute_job_id =
-                Some(queue::create_job(&mut tx, JobKind::Recompute, &section_id, &refs).await?);
-        }
-    }
-    tx.commit().await?;
-    if recompute_job_id.is_some() {
-        state.queue_notify.notify_waiters();
-    }
-    Ok(Json(SectionPatched {
-        section,
-        recompute_job_id,
-    }))
+    Ok(Json(use_case::patch(&state, &section_id, body).await?))
 }

@@ -4,20 +4,15 @@
 
 use super::validate::check_id;
 use super::{ApiPath, AppError, AppState, FieldError, RequireRead};
+use crate::app::statistics::{self as app_statistics, ForecastRequest};
 use crate::model::CacheUsage;
-use crate::stats::forecast::{
-    forecast, Dispersion, Forecast, ForecastInput, GammaSource, MIN_WELDS_FOR_NETWORK_GAMMA,
-    PAPER_GAMMA, STATIC_WHEEL_LOAD_KN, TABLE2_SPEEDS_KMH,
-};
-use crate::stats::{population_statistics, PopulationStatistics, StatsOptions};
-use crate::store::population::{self, PopulationFilter};
+use crate::stats::forecast::{Dispersion, STATIC_WHEEL_LOAD_KN, TABLE2_SPEEDS_KMH};
+use crate::store::population::PopulationFilter;
 use axum::extract::{Query, RawQuery, State};
 use axum::http::{header, HeaderName, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::{Json, Router};
-use bytes::Bytes;
-use serde::Serialize;
 
 /// Most section ids in one statistics request.
 const MAX_SECTIONS: usize = 200;
@@ -33,38 +28,7 @@ pub fn routes() -> Router<AppState> {
         .route("/api/v1/forecast", get(forecast_handler))
 }
 
-/// What a statistics answer was computed over.
-#[derive(Debug, Clone, Serialize)]
-pub struct Scope {
-    /// The sections; `null` for the whole network.
-    pub section_ids: Option<Vec<String>>,
-    /// Lower bound of `measured_at` (stored form), if any.
-    pub measured_from: Option<String>,
-    /// Upper bound of `measured_at` (stored form), if any.
-    pub measured_to: Option<String>,
-}
-
-/// A statistics answer.
-#[derive(Debug, Clone, Serialize)]
-pub struct StatisticsResponse {
-    /// What it covers.
-    pub scope: Scope,
-    /// Latest measurements still waiting for their results (not in the force statistics).
-    pub pending_measurements: usize,
-    /// The statistics.
-    #[serde(flatten)]
-    pub statistics: PopulationStatistics,
-}
-
-/// A forecast answer.
-#[derive(Debug, Clone, Serialize)]
-pub struct ForecastResponse {
-    /// The forecast.
-    #[serde(flatten)]
-    pub forecast: Forecast,
-    /// Welds of the network with results (what decides whether its own γ is used).
-    pub network_welds_with_results: usize,
-}
+pub use crate::app::statistics::{ForecastAnswer as ForecastResponse, Scope, StatisticsResponse};
 
 /// Query-string pairs; repeated keys are kept in order (`section_id=A&section_id=B`).
 type Pairs = Vec<(String, String)>;
@@ -176,8 +140,18 @@ pub fn clear_statistics_cache(state: &AppState) {
     state.statistics_cache.clear();
 }
 
-fn json_response(body: Bytes, cache_state: &'static str) -> Response {
-    (
+/// Computes (uncached) the statistics of the filtered population.
+pub async fn compute_statistics(
+    state: &AppState,
+    filter: &PopulationFilter,
+) -> Result<StatisticsResponse, AppError> {
+    Ok(app_statistics::compute(state, filter).await?.response)
+}
+
+/// The cached statistics of `filter` as JSON, with the cache header.
+async fn answer(state: &AppState, filter: PopulationFilter) -> Result<Response, AppError> {
+    let (a, outcome) = app_statistics::statistics(state, filter).await?;
+    Ok((
         [
             (
                 header::CONTENT_TYPE,
@@ -185,59 +159,12 @@ fn json_response(body: Bytes, cache_state: &'static str) -> Response {
             ),
             (
                 HeaderName::from_static(CACHE_HEADER),
-                HeaderValue::from_static(cache_state),
+                HeaderValue::from_static(outcome.as_str()),
             ),
         ],
-        body,
+        a.body.clone(),
     )
-        .into_response()
-}
-
-/// Computes (or serves from the cache) the statistics of the filtered population.
-pub async fn compute_statistics(
-    state: &AppState,
-    filter: &PopulationFilter,
-) -> Result<StatisticsResponse, AppError> {
-    let pop = population::load_compact(&state.db, filter).await?;
-    let input = pop.input;
-    // CPU work of a read: on the read pool, never in the way of computations.
-    let statistics = state
-        .compute
-        .run_read(move |_| population_statistics(&input, StatsOptions::default()))
-        .await
-        .map_err(|e| AppError::internal(format!("statistics: {e}")))?;
-    Ok(StatisticsResponse {
-        scope: Scope {
-            section_ids: (!filter.section_ids.is_empty()).then(|| filter.section_ids.clone()),
-            measured_from: filter.measured_from.clone(),
-            measured_to: filter.measured_to.clone(),
-        },
-        pending_measurements: pop.pending,
-        statistics,
-    })
-}
-
-async fn answer(state: &AppState, filter: PopulationFilter) -> Result<Response, AppError> {
-    let missing = population::missing_sections(&state.db, &filter.section_ids).await?;
-    if !missing.is_empty() {
-        return Err(AppError::not_found(format!(
-            "section(s) not found: {}",
-            missing.join(", ")
-        )));
-    }
-    // Read the fingerprint before the data: a write in between makes the entry stale-marked
-    // (recomputed next time), never stale-served.
-    let fp = population::fingerprint(&state.db, &filter).await?;
-    if let Some(body) = state.statistics_cache.answer(&filter, &fp) {
-        return Ok(json_response(body, "hit"));
-    }
-    let resp = compute_statistics(state, &filter).await?;
-    let body = Bytes::from(
-        serde_json::to_vec(&resp)
-            .map_err(|e| AppError::internal(format!("statistics json: {e}")))?,
-    );
-    state.statistics_cache.keep_answer(filter, fp, body.clone());
-    Ok(json_response(body, "miss"))
+        .into_response())
 }
 
 /// `GET /api/v1/sections/{section_id}/statistics?measured_from=&measured_to=`.
@@ -296,18 +223,6 @@ pub async fn statistics(
         measured_to,
     };
     answer(&state, filter).await
-}
-
-/// The network's pooled γ, cached under the network's fingerprint (the network population
-/// is loaded for it).
-async fn cached_network_gamma(state: &AppState) -> Result<(usize, Option<f64>), AppError> {
-    let fp = population::fingerprint(&state.db, &PopulationFilter::default()).await?;
-    if let Some(v) = state.statistics_cache.network_gamma(&fp) {
-        return Ok(v);
-    }
-    let v = population::network_gamma(&state.db).await?;
-    state.statistics_cache.keep_network_gamma(fp, v);
-    Ok(v)
 }
 
 /// `GET /api/v1/forecast?mean_inclination_mrad=&sd_inclination_mrad=|cov_inclination=
@@ -374,43 +289,18 @@ pub async fn forecast_handler(
             )
         })?),
     };
-    let requested_gamma = num("gamma")?;
-    // The network's own γ is looked up even when one is given, to report its size.
-    let (network_welds, network_gamma) = cached_network_gamma(&state).await?;
-    let (gamma, gamma_source) = match (requested_gamma, network_gamma) {
-        (Some(g), _) => (g, GammaSource::Request),
-        (None, Some(g)) if network_welds >= MIN_WELDS_FOR_NETWORK_GAMMA => {
-            (g, GammaSource::NetworkPooledFit)
-        }
-        _ => (PAPER_GAMMA, GammaSource::PaperDefault),
-    };
-    let input = ForecastInput {
-        mean_inclination_mrad: mean,
-        dispersion,
-        speeds_kmh,
-        threshold_kn,
-        welds,
-        gamma,
-        gamma_source,
-        density_points: 61,
-    };
-    // The density and the per-speed distributions are CPU work of a read: on the read pool.
-    let f = state
-        .compute
-        .run_read(move |_| forecast(&input))
-        .await
-        .map_err(|e| AppError::internal(format!("forecast: {e}")))?
-        .map_err(|e| {
-            AppError::unprocessable(
-                e.to_string(),
-                e.problems
-                    .iter()
-                    .map(|p| FieldError::field(p.field.clone(), p.reason.clone()))
-                    .collect(),
-            )
-        })?;
-    Ok(Json(ForecastResponse {
-        forecast: f,
-        network_welds_with_results: network_welds,
-    }))
+    let gamma = num("gamma")?;
+    let answer = app_statistics::forecast(
+        &state,
+        ForecastRequest {
+            mean_inclination_mrad: mean,
+            dispersion,
+            speeds_kmh,
+            threshold_kn,
+            welds,
+            gamma,
+        },
+    )
+    .await?;
+    Ok(Json(answer))
 }

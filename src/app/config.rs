@@ -24,7 +24,7 @@ pub const DEFAULT_MAX_UPLOADS: usize = 64;
 pub const DEFAULT_OVERFLOW: usize = 64;
 /// Header-read timeout of an overflow connection: a probe sends its request at once.
 pub const DEFAULT_OVERFLOW_HEADER_TIMEOUT: Duration = Duration::from_secs(2);
-/// Timeouts and caps of the HTTP edge (see `api::server`).
+/// Timeouts and caps of the HTTP edge (see `http::server`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct EdgeLimits {
     /// Time for a complete request head, counted from when the connection waits for it.

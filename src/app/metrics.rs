@@ -1,157 +1,231 @@
-//! The service's counters for Prometheus (`GET /metrics` renders them, text format 0.0.4):
-//! requests by route and status, measurements ingested and computed, computation latency.
+//! The service's metrics for Prometheus, in a `prometheus-client` [`Registry`] owned by
+//! [`Metrics`]: requests by route and status, measurements ingested and computed,
+//! computation latency, and the gauges read at scrape time (queue by status, cache sizes).
+//! `GET /metrics` writes them with [`Metrics::encode`] (text format 0.0.4).
 
-use std::collections::BTreeMap;
-use std::fmt::Write;
+use crate::model::CacheUsage;
+use prometheus_client::encoding::EncodeLabelSet;
+use prometheus_client::metrics::counter::Counter;
+use prometheus_client::metrics::family::Family;
+use prometheus_client::metrics::gauge::Gauge;
+use prometheus_client::metrics::histogram::Histogram;
+use prometheus_client::registry::Registry;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
+
+pub use prometheus_client::encoding::prometheus_text::CONTENT_TYPE;
 
 /// Upper bounds (seconds) of the computation latency histogram buckets.
 const LATENCY_BUCKETS_S: [f64; 14] = [
     0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0,
 ];
 
-/// A fixed-bucket histogram.
+/// Labels of `weldforce_http_requests_total`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, EncodeLabelSet)]
+struct RequestLabels {
+    method: &'static str,
+    route: String,
+    status: u16,
+}
+
+/// Label of the queue gauges.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, EncodeLabelSet)]
+struct StatusLabel {
+    status: String,
+}
+
+/// Label of the cache gauges.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, EncodeLabelSet)]
+struct CacheLabel {
+    cache: &'static str,
+}
+
+/// What a scrape reads from elsewhere: the queue by (kind, status, count) from the
+/// database, and the usage of each bounded cache by name.
+#[derive(Debug, Clone, Copy)]
+pub struct ScrapeGauges<'a> {
+    /// `(kind, status, count)` with kind `jobs` or `tasks`.
+    pub queue: &'a [(String, String, i64)],
+    /// `(cache name, usage)`.
+    pub caches: &'a [(&'static str, CacheUsage)],
+}
+
+/// The service's metrics and the registry that exposes them.
 #[derive(Debug)]
-struct Histogram {
-    counts: [AtomicU64; LATENCY_BUCKETS_S.len() + 1],
-    sum_micros: AtomicU64,
-}
-
-impl Default for Histogram {
-    fn default() -> Self {
-        Self {
-            counts: std::array::from_fn(|_| AtomicU64::new(0)),
-            sum_micros: AtomicU64::new(0),
-        }
-    }
-}
-
-impl Histogram {
-    fn observe(&self, seconds: f64) {
-        let i = LATENCY_BUCKETS_S
-            .iter()
-            .position(|b| seconds <= *b)
-            .unwrap_or(LATENCY_BUCKETS_S.len());
-        self.counts[i].fetch_add(1, Ordering::Relaxed);
-        self.sum_micros
-            .fetch_add((seconds * 1e6).max(0.0) as u64, Ordering::Relaxed);
-    }
-
-    fn render(&self, out: &mut String, name: &str) {
-        let mut cum = 0;
-        for (i, b) in LATENCY_BUCKETS_S.iter().enumerate() {
-            cum += self.counts[i].load(Ordering::Relaxed);
-            let _ = writeln!(out, "{name}_bucket{{le=\"{b}\"}} {cum}");
-        }
-        cum += self.counts[LATENCY_BUCKETS_S.len()].load(Ordering::Relaxed);
-        let _ = writeln!(out, "{name}_bucket{{le=\"+Inf\"}} {cum}");
-        let sum = self.sum_micros.load(Ordering::Relaxed) as f64 * 1e-6;
-        let _ = writeln!(out, "{name}_sum {sum}");
-        let _ = writeln!(out, "{name}_count {cum}");
-    }
-}
-
-/// The service's counters.
-#[derive(Debug, Default)]
 pub struct Metrics {
-    requests: Mutex<BTreeMap<(String, String, u16), u64>>,
-    measurements_ingested: AtomicU64,
-    measurements_computed: AtomicU64,
-    computations_failed: AtomicU64,
-    computation_latency: Histogram,
+    registry: Registry,
+    requests: Family<RequestLabels, Counter>,
+    measurements_ingested: Counter,
+    measurements_computed: Counter,
+    computations_failed: Counter,
+    computation_seconds: Histogram,
+    jobs: Family<StatusLabel, Gauge>,
+    tasks: Family<StatusLabel, Gauge>,
+    cache_entries: Family<CacheLabel, Gauge>,
+    cache_bytes: Family<CacheLabel, Gauge>,
+    cache_capacity_bytes: Family<CacheLabel, Gauge>,
+    /// Held while the scrape-time gauges are replaced and the registry is written, so two
+    /// scrapes at once cannot interleave their values.
+    scrape: Mutex<()>,
     request_seq: AtomicU64,
 }
 
+impl Default for Metrics {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl Metrics {
+    /// Every metric registered, at zero.
+    pub fn new() -> Self {
+        let m = Metrics {
+            registry: Registry::default(),
+            requests: Family::default(),
+            measurements_ingested: Counter::default(),
+            measurements_computed: Counter::default(),
+            computations_failed: Counter::default(),
+            computation_seconds: Histogram::new(LATENCY_BUCKETS_S),
+            jobs: Family::default(),
+            tasks: Family::default(),
+            cache_entries: Family::default(),
+            cache_bytes: Family::default(),
+            cache_capacity_bytes: Family::default(),
+            scrape: Mutex::new(()),
+            request_seq: AtomicU64::new(0),
+        };
+        let mut r = Registry::default();
+        // Counter names without `_total`: the encoder appends it (the exposed names are
+        // `weldforce_http_requests_total` and so on). Help texts get a final period from it.
+        r.register(
+            "weldforce_http_requests",
+            "HTTP requests by method, route and status",
+            m.requests.clone(),
+        );
+        r.register(
+            "weldforce_measurements_ingested",
+            "Measurements newly stored by uploads",
+            m.measurements_ingested.clone(),
+        );
+        r.register(
+            "weldforce_measurements_computed",
+            "Measurements computed by workers (all speeds, both directions)",
+            m.measurements_computed.clone(),
+        );
+        r.register(
+            "weldforce_computations_failed",
+            "Measurement computations that returned an error",
+            m.computations_failed.clone(),
+        );
+        r.register(
+            "weldforce_computation_seconds",
+            "Time to compute one measurement at every speed and direction",
+            m.computation_seconds.clone(),
+        );
+        r.register(
+            "weldforce_jobs",
+            "Jobs by status (from the database)",
+            m.jobs.clone(),
+        );
+        r.register(
+            "weldforce_tasks",
+            "Per-measurement tasks of the queue by status (from the database)",
+            m.tasks.clone(),
+        );
+        r.register(
+            "weldforce_cache_entries",
+            "Entries held by each bounded cache",
+            m.cache_entries.clone(),
+        );
+        r.register(
+            "weldforce_cache_bytes",
+            "Bytes held by each bounded cache",
+            m.cache_bytes.clone(),
+        );
+        r.register(
+            "weldforce_cache_capacity_bytes",
+            "Configured byte bound of each cache (--cache-mb)",
+            m.cache_capacity_bytes.clone(),
+        );
+        Metrics { registry: r, ..m }
+    }
+
     /// Counts newly stored measurements.
     pub fn add_ingested(&self, n: u64) {
-        self.measurements_ingested.fetch_add(n, Ordering::Relaxed);
+        self.measurements_ingested.inc_by(n);
     }
+
     /// Records one measurement's computation (all speeds and directions) and its duration.
     pub fn observe_computation(&self, seconds: f64, ok: bool) {
-        self.computation_latency.observe(seconds);
+        self.computation_seconds.observe(seconds);
         if ok {
-            self.measurements_computed.fetch_add(1, Ordering::Relaxed);
+            self.measurements_computed.inc();
         } else {
-            self.computations_failed.fetch_add(1, Ordering::Relaxed);
+            self.computations_failed.inc();
         }
     }
-    /// Counts one answered request by method, route and status.
-    pub fn count_request(&self, method: &str, route: &str, status: u16) {
-        if let Ok(mut m) = self.requests.lock() {
-            *m.entry((method.to_string(), route.to_string(), status))
-                .or_insert(0) += 1;
-        }
+
+    /// Counts one answered request by method (a standard method or `OTHER`), route and
+    /// status. Callers pass bounded values only: every distinct set is a series for good.
+    pub fn count_request(&self, method: &'static str, route: &str, status: u16) {
+        self.requests
+            .get_or_create(&RequestLabels {
+                method,
+                route: route.to_string(),
+                status,
+            })
+            .inc();
     }
+
     /// A new request id: this process's instance id and a sequence number.
     pub fn next_request_id(&self) -> String {
         let n = self.request_seq.fetch_add(1, Ordering::Relaxed);
         format!("{}-{n:08x}", instance_id())
     }
 
-    /// Renders every metric in Prometheus text format; `queue` are (kind, status, count)
-    /// gauges read from the database at scrape time.
-    pub fn render(&self, queue: &[(String, String, i64)]) -> String {
-        let mut out = String::new();
-        out.push_str(
-            "# HELP weldforce_http_requests_total HTTP requests by method, route and status.\n",
-        );
-        out.push_str("# TYPE weldforce_http_requests_total counter\n");
-        if let Ok(m) = self.requests.lock() {
-            for ((method, route, status), n) in m.iter() {
-                let _ = writeln!(
-                    out,
-                    "weldforce_http_requests_total{{method=\"{method}\",route=\"{}\",status=\"{status}\"}} {n}",
-                    escape(route)
-                );
+    /// Every metric in Prometheus text format 0.0.4 ([`CONTENT_TYPE`]), with the
+    /// scrape-time gauges set from `gauges`.
+    pub fn encode(&self, gauges: ScrapeGauges<'_>) -> String {
+        // A poisoned lock only means another scrape panicked; the values are rewritten below.
+        let _scrape = self.scrape.lock().unwrap_or_else(|p| p.into_inner());
+        // A status or cache absent from this scrape must not keep an old value.
+        for family in [&self.jobs, &self.tasks] {
+            family.clear();
+        }
+        for (kind, status, n) in gauges.queue {
+            let family = match kind.as_str() {
+                "jobs" => &self.jobs,
+                "tasks" => &self.tasks,
+                _ => continue,
+            };
+            family
+                .get_or_create(&StatusLabel {
+                    status: status.clone(),
+                })
+                .set(*n);
+        }
+        let families = [
+            &self.cache_entries,
+            &self.cache_bytes,
+            &self.cache_capacity_bytes,
+        ];
+        for family in families {
+            family.clear();
+        }
+        for (cache, usage) in gauges.caches {
+            let label = CacheLabel { cache };
+            let values = [usage.entries, usage.bytes, usage.capacity_bytes];
+            for (family, v) in families.iter().zip(values) {
+                family
+                    .get_or_create(&label)
+                    .set(i64::try_from(v).unwrap_or(i64::MAX));
             }
         }
-        out.push_str(
-            "# HELP weldforce_measurements_ingested_total Measurements newly stored by uploads.\n",
-        );
-        out.push_str("# TYPE weldforce_measurements_ingested_total counter\n");
-        let _ = writeln!(
-            out,
-            "weldforce_measurements_ingested_total {}",
-            self.measurements_ingested.load(Ordering::Relaxed)
-        );
-        out.push_str("# HELP weldforce_measurements_computed_total Measurements computed by workers (all speeds, both directions).\n");
-        out.push_str("# TYPE weldforce_measurements_computed_total counter\n");
-        let _ = writeln!(
-            out,
-            "weldforce_measurements_computed_total {}",
-            self.measurements_computed.load(Ordering::Relaxed)
-        );
-        out.push_str("# HELP weldforce_computations_failed_total Measurement computations that returned an error.\n");
-        out.push_str("# TYPE weldforce_computations_failed_total counter\n");
-        let _ = writeln!(
-            out,
-            "weldforce_computations_failed_total {}",
-            self.computations_failed.load(Ordering::Relaxed)
-        );
-        out.push_str("# HELP weldforce_computation_seconds Time to compute one measurement at every speed and direction.\n");
-        out.push_str("# TYPE weldforce_computation_seconds histogram\n");
-        self.computation_latency
-            .render(&mut out, "weldforce_computation_seconds");
-        out.push_str("# HELP weldforce_jobs Jobs by status (from the database).\n");
-        out.push_str("# TYPE weldforce_jobs gauge\n");
-        for (_, status, n) in queue.iter().filter(|q| q.0 == "jobs") {
-            let _ = writeln!(out, "weldforce_jobs{{status=\"{status}\"}} {n}");
-        }
-        out.push_str("# HELP weldforce_tasks Per-measurement tasks of the queue by status (from the database).\n");
-        out.push_str("# TYPE weldforce_tasks gauge\n");
-        for (_, status, n) in queue.iter().filter(|q| q.0 == "tasks") {
-            let _ = writeln!(out, "weldforce_tasks{{status=\"{status}\"}} {n}");
-        }
+        let mut out = String::new();
+        // Writing into a String cannot fail; a metric that could would only be cut short.
+        let _ = prometheus_client::encoding::prometheus_text::encode(&mut out, &self.registry);
         out
     }
-}
-
-fn escape(s: &str) -> String {
-    s.replace('\\', "\\\\")
-        .replace('"', "\\\"")
-        .replace('\n', "\\n")
 }
 
 /// A random id of this process, prefixing request ids so they are unique across restarts.
@@ -164,21 +238,69 @@ pub fn instance_id() -> &'static str {
 mod tests {
     use super::*;
 
+    fn usage(entries: u64) -> CacheUsage {
+        CacheUsage {
+            entries,
+            bytes: 10 * entries,
+            capacity_bytes: 1 << 20,
+        }
+    }
+
     #[test]
-    fn histogram_is_cumulative() {
+    fn names_labels_and_the_cumulative_histogram() {
         let m = Metrics::default();
         m.observe_computation(0.0007, true);
         m.observe_computation(0.02, true);
         m.observe_computation(20.0, false);
         m.count_request("GET", "/healthz", 200);
-        let text = m.render(&[("jobs".into(), "queued".into(), 3)]);
-        assert!(text.contains("weldforce_computation_seconds_bucket{le=\"0.001\"} 1"));
-        assert!(text.contains("weldforce_computation_seconds_bucket{le=\"0.025\"} 2"));
-        assert!(text.contains("weldforce_computation_seconds_bucket{le=\"+Inf\"} 3"));
-        assert!(text.contains("weldforce_measurements_computed_total 2"));
-        assert!(text.contains(
-            "weldforce_http_requests_total{method=\"GET\",route=\"/healthz\",status=\"200\"} 1"
-        ));
-        assert!(text.contains("weldforce_jobs{status=\"queued\"} 3"));
+        m.count_request("GET", "/healthz", 200);
+        m.add_ingested(3);
+        let queue = [("jobs".to_string(), "queued".to_string(), 3)];
+        let caches = [("kernels", usage(2))];
+        let text = m.encode(ScrapeGauges {
+            queue: &queue,
+            caches: &caches,
+        });
+        for line in [
+            "# TYPE weldforce_computation_seconds histogram",
+            "weldforce_computation_seconds_bucket{le=\"0.001\"} 1",
+            "weldforce_computation_seconds_bucket{le=\"0.025\"} 2",
+            "weldforce_computation_seconds_bucket{le=\"+Inf\"} 3",
+            "weldforce_computation_seconds_count 3",
+            "# TYPE weldforce_http_requests_total counter",
+            "weldforce_http_requests_total{method=\"GET\",route=\"/healthz\",status=\"200\"} 2",
+            "weldforce_measurements_ingested_total 3",
+            "weldforce_measurements_computed_total 2",
+            "weldforce_computations_failed_total 1",
+            "# TYPE weldforce_jobs gauge",
+            "weldforce_jobs{status=\"queued\"} 3",
+            "weldforce_cache_entries{cache=\"kernels\"} 2",
+            "weldforce_cache_bytes{cache=\"kernels\"} 20",
+            "weldforce_cache_capacity_bytes{cache=\"kernels\"} 1048576",
+        ] {
+            assert!(text.lines().any(|l| l == line), "no {line} in\n{text}");
+        }
+        // A status gone from the queue is gone from the next scrape.
+        let text = m.encode(ScrapeGauges {
+            queue: &[],
+            caches: &caches,
+        });
+        assert!(!text.contains("weldforce_jobs{"), "{text}");
+    }
+
+    #[test]
+    fn route_labels_are_escaped() {
+        let m = Metrics::default();
+        m.count_request("OTHER", "/a\"b\\c", 404);
+        let text = m.encode(ScrapeGauges {
+            queue: &[],
+            caches: &[],
+        });
+        assert!(
+            text.contains(
+                r#"weldforce_http_requests_total{method="OTHER",route="/a\"b\\c",status="404"} 1"#
+            ),
+            "{text}"
+        );
     }
 }

@@ -5,14 +5,22 @@
 
 pub mod caches;
 pub mod config;
+pub mod error;
+pub mod history;
+pub mod ingest;
+pub mod maintenance;
 pub mod metrics;
+pub mod sections;
 pub mod sign_in;
 mod state;
+pub mod statistics;
+pub mod validate;
 
 pub use caches::StatisticsCache;
 pub use config::{
     AuthSettings, EdgeLimits, ServiceConfig, DEFAULT_BODY_LIMIT_BYTES, DEFAULT_CACHE_MB,
     DEFAULT_SPEEDS_KMH,
 };
+pub use error::{clip, AppError, FieldError};
 pub use metrics::Metrics;
 pub use state::{create_token, test_state, test_state_with, AppState};

@@ -52,7 +52,7 @@ impl AppState {
         let db = crate::store::open(&config.database, 8).await?;
         // Under the lock every task still `running` belongs to a dead process: compute it
         // again now rather than after its lease.
-        let (requeued, failed) = crate::jobs::queue::recover(&db, config.max_attempts).await?;
+        let (requeued, failed) = crate::store::queue::recover(&db, config.max_attempts).await?;
         if requeued + failed > 0 {
             tracing::warn!(requeued, failed, "tasks of an earlier process recovered");
         }

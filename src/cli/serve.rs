@@ -2,9 +2,9 @@
 
 use super::CliError;
 use crate::analysis::{AnalysisConfig, MAX_SPEED_KMH, MIN_SPEED_KMH};
-use crate::api::server::{self, EdgeLimits};
 use crate::app::{self, AppState, ServiceConfig, DEFAULT_BODY_LIMIT_BYTES};
 use crate::geometry::{check_smoothing, QiTable};
+use crate::http::server::{self, EdgeLimits};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;

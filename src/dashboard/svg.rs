@@ -1,23 +1,21 @@
 //! A small server-side SVG chart writer: axes with units and ticks, legends, scatter points,
 //! lines and filled densities, linear or logarithmic scales. No JavaScript, no fonts to load:
-//! the output is an inline `<svg>` element a browser renders as it is.
+//! the output is an inline `<svg>` element (a maud [`Markup`]) a browser renders as it is.
+//! Every text and attribute from data is escaped by maud; only the numbers of coordinates
+//! and path data are formatted here.
 
+use maud::{html, Markup, Render};
 use std::fmt::Write as _;
 
-/// Escapes text for use in SVG/HTML text and attribute values.
-pub fn escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&#39;"),
-            _ => out.push(c),
-        }
+/// A coordinate in px with one decimal, as the chart writes every position.
+#[derive(Debug, Clone, Copy)]
+struct Px(f64);
+
+impl Render for Px {
+    fn render_to(&self, buffer: &mut String) {
+        // Numbers only: nothing to escape.
+        let _ = write!(buffer, "{:.1}", self.0);
     }
-    out
 }
 
 /// Colour-blind-friendly palette (Okabe–Ito), in series order.
@@ -99,30 +97,22 @@ pub enum LegendPos {
 }
 
 /// One legend entry: a marker and the series name, baseline at y.
-fn legend_item(out: &mut String, x: f64, y: f64, s: &Series) {
-    let col = escape(&s.colour);
-    match s.mark {
-        Mark::Points(_) => {
-            let _ = write!(
-                out,
-                "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3.5\" fill=\"{col}\"/>",
-                x + 12.0,
-                y - 4.0
-            );
+fn legend_item(x: f64, y: f64, s: &Series) -> Markup {
+    let (x1, x2, ym) = (Px(x + 4.0), Px(x + 20.0), Px(y - 4.0));
+    html! {
+        @match s.mark {
+            Mark::Points(_) => {
+                circle cx=(Px(x + 12.0)) cy=(ym) r="3.5" fill=(s.colour) {}
+            }
+            Mark::Dashed => {
+                line x1=(x1) y1=(ym) x2=(x2) y2=(ym) stroke=(s.colour) stroke-width="2" stroke-dasharray="5 3" {}
+            }
+            _ => {
+                line x1=(x1) y1=(ym) x2=(x2) y2=(ym) stroke=(s.colour) stroke-width="2" {}
+            }
         }
-        Mark::Dashed => {
-            let _ = write!(out, "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{col}\" stroke-width=\"2\" stroke-dasharray=\"5 3\"/>", x + 4.0, y - 4.0, x + 20.0, y - 4.0);
-        }
-        _ => {
-            let _ = write!(out, "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{col}\" stroke-width=\"2\"/>", x + 4.0, y - 4.0, x + 20.0, y - 4.0);
-        }
+        text x=(Px(x + 26.0)) y=(Px(y)) { (s.name) }
     }
-    let _ = write!(
-        out,
-        "<text x=\"{:.1}\" y=\"{y:.1}\">{}</text>",
-        x + 26.0,
-        escape(&s.name)
-    );
 }
 
 const MARGIN_LEFT: f64 = 64.0;
@@ -270,48 +260,35 @@ impl Chart {
         (lo <= hi).then_some((lo, hi))
     }
 
+    /// Rows of a legend below the chart: items flow left to right, a new row when full.
+    fn legend_rows_below(&self) -> Vec<Vec<(f64, &Series)>> {
+        let mut rows: Vec<Vec<(f64, &Series)>> = Vec::new();
+        if self.legend != LegendPos::Below {
+            return rows;
+        }
+        let mut x = MARGIN_LEFT;
+        for s in self.series.iter().filter(|s| !s.name.is_empty()) {
+            let iw = s.name.chars().count() as f64 * 6.2 + 40.0;
+            if rows.is_empty() || (x + iw > self.width - MARGIN_RIGHT && x > MARGIN_LEFT) {
+                rows.push(Vec::new());
+                x = MARGIN_LEFT;
+            }
+            if let Some(r) = rows.last_mut() {
+                r.push((x, s));
+            }
+            x += iw;
+        }
+        rows
+    }
+
     /// Writes the chart as an `<svg>` element.
-    pub fn render(&self) -> String {
+    pub fn render(&self) -> Markup {
         let (w, h) = (self.width, self.height);
         let pw = w - MARGIN_LEFT - MARGIN_RIGHT;
         let ph = h - MARGIN_TOP - MARGIN_BOTTOM;
-        let mut out = String::new();
-        // Rows of a legend below the chart: items flow left to right.
-        let mut below_rows: Vec<Vec<(f64, &Series)>> = Vec::new();
-        if self.legend == LegendPos::Below {
-            let mut x = MARGIN_LEFT;
-            for s in self.series.iter().filter(|s| !s.name.is_empty()) {
-                let iw = s.name.chars().count() as f64 * 6.2 + 40.0;
-                if below_rows.is_empty() || (x + iw > w - MARGIN_RIGHT && x > MARGIN_LEFT) {
-                    below_rows.push(Vec::new());
-                    x = MARGIN_LEFT;
-                }
-                if let Some(r) = below_rows.last_mut() {
-                    r.push((x, s));
-                }
-                x += iw;
-            }
-        }
+        let below_rows = self.legend_rows_below();
         let total_h =
             h + below_rows.len() as f64 * 16.0 + if below_rows.is_empty() { 0.0 } else { 6.0 };
-        let id_attr = if self.id.is_empty() {
-            String::new()
-        } else {
-            format!(" id=\"{}\"", escape(&self.id))
-        };
-        let _ = write!(
-            out,
-            "<svg xmlns=\"http://www.w3.org/2000/svg\"{id_attr} class=\"chart\" viewBox=\"0 0 {w} {total_h}\" \
-             width=\"{w}\" height=\"{total_h}\" role=\"img\" aria-label=\"{t}\" font-family=\"system-ui,sans-serif\" font-size=\"11\">\
-             <title>{t}</title>",
-            t = escape(&self.title)
-        );
-        let _ = write!(
-            out,
-            "<text x=\"{}\" y=\"18\" text-anchor=\"middle\" font-size=\"13\" font-weight=\"600\">{}</text>",
-            w / 2.0,
-            escape(&self.title)
-        );
         let xr = self.x_range.or_else(|| {
             let refs: Vec<f64> = self.vlines.iter().map(|v| v.0).collect();
             self.data_range(|p| p.0, self.x_scale, &refs)
@@ -324,202 +301,199 @@ impl Chart {
                     _ => (lo, hi),
                 })
         });
-        let (Some(xr), Some(yr)) = (xr, yr) else {
-            let _ = write!(
-                out,
-                "<rect x=\"{MARGIN_LEFT}\" y=\"{MARGIN_TOP}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"#bbb\"/>\
-                 <text class=\"no-data\" x=\"{}\" y=\"{}\" text-anchor=\"middle\" fill=\"#666\">no data</text></svg>",
-                MARGIN_LEFT + pw / 2.0,
-                MARGIN_TOP + ph / 2.0
-            );
-            return out;
-        };
+        let id = (!self.id.is_empty()).then_some(self.id.as_str());
+        html! {
+            svg xmlns="http://www.w3.org/2000/svg" id=[id] class="chart"
+                viewBox={ "0 0 " (w) " " (total_h) } width=(w) height=(total_h) role="img"
+                aria-label=(self.title) font-family="system-ui,sans-serif" font-size="11" {
+                title { (self.title) }
+                text x=(w / 2.0) y="18" text-anchor="middle" font-size="13" font-weight="600" {
+                    (self.title)
+                }
+                @if let (Some(xr), Some(yr)) = (xr, yr) {
+                    (self.plot(xr, yr, &below_rows))
+                } @else {
+                    rect x=(MARGIN_LEFT) y=(MARGIN_TOP) width=(pw) height=(ph) fill="none" stroke="#bbb" {}
+                    text class="no-data" x=(MARGIN_LEFT + pw / 2.0) y=(MARGIN_TOP + ph / 2.0)
+                        text-anchor="middle" fill="#666" { "no data" }
+                }
+            }
+        }
+    }
+
+    /// Frame, axes, reference lines, data and legend of a chart with data in `xr` × `yr`.
+    fn plot(&self, xr: (f64, f64), yr: (f64, f64), below_rows: &[Vec<(f64, &Series)>]) -> Markup {
+        let h = self.height;
+        let pw = self.width - MARGIN_LEFT - MARGIN_RIGHT;
+        let ph = h - MARGIN_TOP - MARGIN_BOTTOM;
+        let bottom = MARGIN_TOP + ph;
         let xa = Axis::new(xr, self.x_scale, self.x_range.is_some());
         let ya = Axis::new(yr, self.y_scale, self.y_range.is_some());
         let px = |x: f64| MARGIN_LEFT + xa.frac(x) * pw;
         let py = |y: f64| MARGIN_TOP + (1.0 - ya.frac(y)) * ph;
-
-        // Frame, grid and ticks.
-        let _ = write!(
-            out,
-            "<rect x=\"{MARGIN_LEFT}\" y=\"{MARGIN_TOP}\" width=\"{pw}\" height=\"{ph}\" fill=\"#fff\" stroke=\"#888\"/>"
-        );
-        out.push_str("<g class=\"x-axis\">");
-        for t in xa.ticks() {
-            let x = px(t);
-            let _ = write!(
-                out,
-                "<line x1=\"{x:.1}\" y1=\"{MARGIN_TOP}\" x2=\"{x:.1}\" y2=\"{:.1}\" stroke=\"#eee\"/>\
-                 <line x1=\"{x:.1}\" y1=\"{b:.1}\" x2=\"{x:.1}\" y2=\"{:.1}\" stroke=\"#888\"/>\
-                 <text class=\"tick\" x=\"{x:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>",
-                MARGIN_TOP + ph,
-                MARGIN_TOP + ph + 4.0,
-                MARGIN_TOP + ph + 16.0,
-                escape(&fmt_tick(t)),
-                b = MARGIN_TOP + ph,
-            );
-        }
-        let _ = write!(
-            out,
-            "<text class=\"axis-label\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" font-size=\"12\">{}</text></g>",
-            MARGIN_LEFT + pw / 2.0,
-            h - 10.0,
-            escape(&self.x_label)
-        );
-        out.push_str("<g class=\"y-axis\">");
-        for t in ya.ticks() {
-            let y = py(t);
-            let _ = write!(
-                out,
-                "<line x1=\"{MARGIN_LEFT}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#eee\"/>\
-                 <line x1=\"{:.1}\" y1=\"{y:.1}\" x2=\"{MARGIN_LEFT}\" y2=\"{y:.1}\" stroke=\"#888\"/>\
-                 <text class=\"tick\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>",
-                MARGIN_LEFT + pw,
-                MARGIN_LEFT - 4.0,
-                MARGIN_LEFT - 6.0,
-                y + 3.5,
-                escape(&fmt_tick(t))
-            );
-        }
-        let _ = write!(
-            out,
-            "<text class=\"axis-label\" transform=\"translate(14 {:.1}) rotate(-90)\" text-anchor=\"middle\" font-size=\"12\">{}</text></g>",
-            MARGIN_TOP + ph / 2.0,
-            escape(&self.y_label)
-        );
-
-        // Reference lines.
-        for (x, label) in &self.vlines {
-            if xa.contains(*x) {
-                let vx = px(*x);
-                let _ = write!(
-                    out,
-                    "<line class=\"ref\" x1=\"{vx:.1}\" y1=\"{MARGIN_TOP}\" x2=\"{vx:.1}\" y2=\"{:.1}\" stroke=\"#c00\" stroke-dasharray=\"4 3\"/>\
-                     <text x=\"{:.1}\" y=\"{:.1}\" fill=\"#c00\">{}</text>",
-                    MARGIN_TOP + ph,
-                    vx + 3.0,
-                    MARGIN_TOP + 12.0,
-                    escape(label)
-                );
-            }
-        }
-        for (y, label) in &self.hlines {
-            if ya.contains(*y) {
-                let vy = py(*y);
-                let _ = write!(
-                    out,
-                    "<line class=\"ref\" x1=\"{MARGIN_LEFT}\" y1=\"{vy:.1}\" x2=\"{:.1}\" y2=\"{vy:.1}\" stroke=\"#c00\" stroke-dasharray=\"4 3\"/>\
-                     <text x=\"{:.1}\" y=\"{:.1}\" fill=\"#c00\" text-anchor=\"end\">{}</text>",
-                    MARGIN_LEFT + pw,
-                    MARGIN_LEFT + pw - 3.0,
-                    vy - 3.0,
-                    escape(label)
-                );
-            }
-        }
-
         // Data, clipped to the plot area.
         let clip = format!("clip{}", clip_id(&self.title, &self.id));
-        let _ = write!(
-            out,
-            "<clipPath id=\"{clip}\"><rect x=\"{MARGIN_LEFT}\" y=\"{MARGIN_TOP}\" width=\"{pw}\" height=\"{ph}\"/></clipPath><g clip-path=\"url(#{clip})\">"
-        );
-        for (si, s) in self.series.iter().enumerate() {
-            let pts: Vec<(usize, f64, f64)> = s
-                .points
-                .iter()
-                .enumerate()
-                .filter(|(_, p)| Self::usable(p.0, self.x_scale) && Self::usable(p.1, self.y_scale))
-                .map(|(i, p)| (i, px(p.0), py(p.1)))
-                .collect();
-            let name = escape(&s.name);
-            let col = escape(&s.colour);
-            match s.mark {
-                Mark::Points(r) => {
-                    let _ = write!(out, "<g class=\"series points\" data-series=\"{si}\" data-n=\"{}\" fill=\"{col}\" fill-opacity=\"0.7\">", pts.len());
-                    for (i, x, y) in &pts {
-                        let circle =
-                            format!("<circle class=\"pt\" cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"{r}\"/>");
-                        match s.links.get(*i) {
-                            Some(href) => {
-                                let _ = write!(out, "<a href=\"{}\">{circle}</a>", escape(href));
-                            }
-                            None => out.push_str(&circle),
-                        }
-                    }
-                    out.push_str("</g>");
+        html! {
+            // Frame, grid and ticks.
+            rect x=(MARGIN_LEFT) y=(MARGIN_TOP) width=(pw) height=(ph) fill="#fff" stroke="#888" {}
+            g class="x-axis" {
+                @for t in xa.ticks() {
+                    @let x = Px(px(t));
+                    line x1=(x) y1=(MARGIN_TOP) x2=(x) y2=(Px(bottom)) stroke="#eee" {}
+                    line x1=(x) y1=(Px(bottom)) x2=(x) y2=(Px(bottom + 4.0)) stroke="#888" {}
+                    text class="tick" x=(x) y=(Px(bottom + 16.0)) text-anchor="middle" { (fmt_tick(t)) }
                 }
-                Mark::Line | Mark::Dashed | Mark::Area => {
-                    if pts.is_empty() {
-                        continue;
+                text class="axis-label" x=(Px(MARGIN_LEFT + pw / 2.0)) y=(Px(h - 10.0))
+                    text-anchor="middle" font-size="12" { (self.x_label) }
+            }
+            g class="y-axis" {
+                @for t in ya.ticks() {
+                    @let y = py(t);
+                    line x1=(MARGIN_LEFT) y1=(Px(y)) x2=(Px(MARGIN_LEFT + pw)) y2=(Px(y)) stroke="#eee" {}
+                    line x1=(Px(MARGIN_LEFT - 4.0)) y1=(Px(y)) x2=(MARGIN_LEFT) y2=(Px(y)) stroke="#888" {}
+                    text class="tick" x=(Px(MARGIN_LEFT - 6.0)) y=(Px(y + 3.5)) text-anchor="end" {
+                        (fmt_tick(t))
                     }
-                    let mut d = String::new();
-                    for (k, (_, x, y)) in pts.iter().enumerate() {
-                        let _ = write!(d, "{}{x:.1},{y:.1}", if k == 0 { "M" } else { " L" });
-                    }
-                    if s.mark == Mark::Area {
-                        let base = py(if ya.contains(0.0) { 0.0 } else { ya.lo_value() });
-                        let (first, last) = (pts[0].1, pts[pts.len() - 1].1);
-                        let _ = write!(
-                            out,
-                            "<path class=\"area\" d=\"{d} L{last:.1},{base:.1} L{first:.1},{base:.1} Z\" fill=\"{col}\" fill-opacity=\"0.12\" stroke=\"none\"/>"
-                        );
-                    }
-                    let dash = if s.mark == Mark::Dashed {
-                        " stroke-dasharray=\"6 4\""
-                    } else {
-                        ""
-                    };
-                    let _ = write!(
-                        out,
-                        "<path class=\"series line\" data-series=\"{si}\" data-n=\"{}\" d=\"{d}\" fill=\"none\" stroke=\"{col}\" stroke-width=\"1.6\"{dash}><title>{name}</title></path>",
-                        pts.len()
-                    );
+                }
+                text class="axis-label"
+                    transform={ "translate(14 " (Px(MARGIN_TOP + ph / 2.0)) ") rotate(-90)" }
+                    text-anchor="middle" font-size="12" { (self.y_label) }
+            }
+            // Reference lines.
+            @for (x, label) in &self.vlines {
+                @if xa.contains(*x) {
+                    @let vx = px(*x);
+                    line class="ref" x1=(Px(vx)) y1=(MARGIN_TOP) x2=(Px(vx)) y2=(Px(bottom))
+                        stroke="#c00" stroke-dasharray="4 3" {}
+                    text x=(Px(vx + 3.0)) y=(Px(MARGIN_TOP + 12.0)) fill="#c00" { (label) }
                 }
             }
+            @for (y, label) in &self.hlines {
+                @if ya.contains(*y) {
+                    @let vy = py(*y);
+                    line class="ref" x1=(MARGIN_LEFT) y1=(Px(vy)) x2=(Px(MARGIN_LEFT + pw)) y2=(Px(vy))
+                        stroke="#c00" stroke-dasharray="4 3" {}
+                    text x=(Px(MARGIN_LEFT + pw - 3.0)) y=(Px(vy - 3.0)) fill="#c00" text-anchor="end" {
+                        (label)
+                    }
+                }
+            }
+            clipPath id=(clip) {
+                rect x=(MARGIN_LEFT) y=(MARGIN_TOP) width=(pw) height=(ph) {}
+            }
+            g clip-path={ "url(#" (clip) ")" } {
+                @for (si, s) in self.series.iter().enumerate() {
+                    (self.series_markup(si, s, &px, &py, &ya))
+                }
+            }
+            (self.legend_markup(below_rows, pw))
         }
-        out.push_str("</g>");
+    }
 
-        // Legend: a box inside the plot area, or rows under the axis label.
-        let named: Vec<&Series> = self.series.iter().filter(|s| !s.name.is_empty()).collect();
-        if !named.is_empty() {
-            out.push_str("<g class=\"legend\">");
-            match self.legend {
-                LegendPos::Below => {
-                    for (row, items) in below_rows.iter().enumerate() {
-                        let y = h + 14.0 + row as f64 * 16.0;
-                        for (x, s) in items {
-                            legend_item(&mut out, *x, y, s);
+    /// One data series in plot coordinates; points outside the scales' domain are left out.
+    fn series_markup(
+        &self,
+        si: usize,
+        s: &Series,
+        px: &impl Fn(f64) -> f64,
+        py: &impl Fn(f64) -> f64,
+        ya: &Axis,
+    ) -> Markup {
+        let pts: Vec<(usize, f64, f64)> = s
+            .points
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| Self::usable(p.0, self.x_scale) && Self::usable(p.1, self.y_scale))
+            .map(|(i, p)| (i, px(p.0), py(p.1)))
+            .collect();
+        match s.mark {
+            Mark::Points(r) => html! {
+                g class="series points" data-series=(si) data-n=(pts.len()) fill=(s.colour)
+                    fill-opacity="0.7" {
+                    @for (i, x, y) in &pts {
+                        @let circle = html! { circle class="pt" cx=(Px(*x)) cy=(Px(*y)) r=(r) {} };
+                        @if let Some(href) = s.links.get(*i) {
+                            a href=(href) { (circle) }
+                        } @else {
+                            (circle)
                         }
                     }
                 }
-                LegendPos::TopLeft | LegendPos::TopRight => {
-                    let longest = named
-                        .iter()
-                        .map(|s| s.name.chars().count())
-                        .max()
-                        .unwrap_or(0) as f64;
-                    let lw = (longest * 6.2 + 30.0).min(pw - 16.0);
-                    let lh = named.len() as f64 * 15.0 + 6.0;
-                    let lx = if self.legend == LegendPos::TopRight {
-                        MARGIN_LEFT + pw - 8.0 - lw
-                    } else {
-                        MARGIN_LEFT + 8.0
-                    };
-                    let ly = MARGIN_TOP + 8.0;
-                    let _ = write!(
-                        out,
-                        "<rect x=\"{lx:.1}\" y=\"{ly}\" width=\"{lw:.0}\" height=\"{lh}\" fill=\"#fff\" fill-opacity=\"0.85\" stroke=\"#ccc\"/>"
-                    );
-                    for (k, s) in named.iter().enumerate() {
-                        legend_item(&mut out, lx, ly + 13.0 + k as f64 * 15.0, s);
+            },
+            Mark::Line | Mark::Dashed | Mark::Area => {
+                let (Some(first), Some(last)) = (pts.first(), pts.last()) else {
+                    return html! {};
+                };
+                // Path data from numbers only.
+                let mut d = String::new();
+                for (k, (_, x, y)) in pts.iter().enumerate() {
+                    let _ = write!(d, "{}{x:.1},{y:.1}", if k == 0 { "M" } else { " L" });
+                }
+                let area = (s.mark == Mark::Area).then(|| {
+                    let base = py(if ya.contains(0.0) { 0.0 } else { ya.lo_value() });
+                    format!("{d} L{:.1},{base:.1} L{:.1},{base:.1} Z", last.1, first.1)
+                });
+                let dash = (s.mark == Mark::Dashed).then_some("6 4");
+                html! {
+                    @if let Some(area) = area {
+                        path class="area" d=(area) fill=(s.colour) fill-opacity="0.12" stroke="none" {}
+                    }
+                    path class="series line" data-series=(si) data-n=(pts.len()) d=(d) fill="none"
+                        stroke=(s.colour) stroke-width="1.6" stroke-dasharray=[dash] {
+                        title { (s.name) }
                     }
                 }
             }
-            out.push_str("</g>");
         }
-        out.push_str("</svg>");
-        out
+    }
+
+    /// The legend: a box inside the plot area, or rows under the axis label.
+    fn legend_markup(&self, below_rows: &[Vec<(f64, &Series)>], pw: f64) -> Markup {
+        let named: Vec<&Series> = self.series.iter().filter(|s| !s.name.is_empty()).collect();
+        if named.is_empty() {
+            return html! {};
+        }
+        let h = self.height;
+        html! {
+            g class="legend" {
+                @match self.legend {
+                    LegendPos::Below => {
+                        @for (row, items) in below_rows.iter().enumerate() {
+                            @for (x, s) in items {
+                                (legend_item(*x, h + 14.0 + row as f64 * 16.0, s))
+                            }
+                        }
+                    }
+                    LegendPos::TopLeft | LegendPos::TopRight => {
+                        (self.legend_box(&named, pw))
+                    }
+                }
+            }
+        }
+    }
+
+    /// A legend box in the top left or right corner of the plot area.
+    fn legend_box(&self, named: &[&Series], pw: f64) -> Markup {
+        let longest = named
+            .iter()
+            .map(|s| s.name.chars().count())
+            .max()
+            .unwrap_or(0) as f64;
+        let lw = (longest * 6.2 + 30.0).min(pw - 16.0);
+        let lh = named.len() as f64 * 15.0 + 6.0;
+        let lx = if self.legend == LegendPos::TopRight {
+            MARGIN_LEFT + pw - 8.0 - lw
+        } else {
+            MARGIN_LEFT + 8.0
+        };
+        let ly = MARGIN_TOP + 8.0;
+        html! {
+            rect x=(Px(lx)) y=(ly) width=(format!("{lw:.0}")) height=(lh) fill="#fff"
+                fill-opacity="0.85" stroke="#ccc" {}
+            @for (k, s) in named.iter().enumerate() {
+                (legend_item(lx, ly + 13.0 + k as f64 * 15.0, s))
+            }
+        }
     }
 }
 
@@ -687,13 +661,13 @@ mod tests {
 
     #[test]
     fn escapes_markup() {
-        assert_eq!(
-            escape("a<b & \"c\" 'd'>"),
-            "a&lt;b &amp; &quot;c&quot; &#39;d&#39;&gt;"
-        );
+        // Text in attributes too: the title is also the aria-label.
+        let svg = Chart::new("a<b & \"c\"", "x", "y").render().into_string();
+        assert!(svg.contains("aria-label=\"a&lt;b &amp; &quot;c&quot;\""));
         let svg = Chart::new("<script>", "x (mm)", "y & z")
             .points("</svg>", vec![(1.0, 2.0)])
-            .render();
+            .render()
+            .into_string();
         assert!(!svg.contains("<script>") && !svg.contains("</svg><"));
         assert!(svg.contains("&lt;script&gt;") && svg.contains("y &amp; z"));
     }
@@ -727,7 +701,8 @@ mod tests {
             )
             .line("F = 9.9 θ, R² = 0.99", vec![(0.0, 0.0), (3.0, 29.7)])
             .vline(1.0, "limit")
-            .render();
+            .render()
+            .into_string();
         assert!(svg.starts_with("<svg") && svg.ends_with("</svg>"));
         assert_eq!(svg.matches("class=\"pt\"").count(), 3, "NaN point skipped");
         assert!(svg.contains("data-n=\"3\"") && svg.contains("class=\"series line\""));
@@ -744,14 +719,19 @@ mod tests {
         let svg = Chart::new("t", "x", "y")
             .x_scale(Scale::Log)
             .points("p", vec![(0.0, 1.0), (-1.0, 1.0), (10.0, 2.0)])
-            .render();
+            .render()
+            .into_string();
         assert_eq!(svg.matches("class=\"pt\"").count(), 1);
-        let empty = Chart::new("t", "x", "y").points("p", vec![]).render();
+        let empty = Chart::new("t", "x", "y")
+            .points("p", vec![])
+            .render()
+            .into_string();
         assert!(empty.contains("no data"));
         // A single point (zero range) still gets a finite axis.
         let one = Chart::new("t", "x", "y")
             .points("p", vec![(5.0, 5.0)])
-            .render();
+            .render()
+            .into_string();
         assert!(!one.contains("NaN") && one.contains("class=\"pt\""));
     }
 
@@ -765,9 +745,9 @@ mod tests {
                 "third series with a long name",
                 vec![(0.0, 0.5), (1.0, 0.5)],
             );
-        let inside = c.clone().render();
+        let inside = c.clone().render().into_string();
         assert!(inside.contains("height=\"300\""));
-        let below = c.legend(LegendPos::Below).render();
+        let below = c.legend(LegendPos::Below).render().into_string();
         // Three items of ~100–220 px do not fit one 400 px row: two rows of 16 px + 6.
         assert!(below.contains("height=\"338\""), "{}", &below[..200]);
         assert_eq!(below.matches("class=\"legend\"").count(), 1);
@@ -775,7 +755,8 @@ mod tests {
         let floored = Chart::new("t", "x", "y")
             .y_at_least(0.0)
             .line("l", vec![(0.0, -0.6), (1.0, 50.0)])
-            .render();
+            .render()
+            .into_string();
         assert!(!floored.contains(">-10<") && !floored.contains(">-20<"));
     }
 
@@ -788,11 +769,14 @@ mod tests {
             points: vec![(0.0, 0.0), (1.0, 0.5), (2.0, 0.1)],
             links: vec![],
         };
-        let svg = Chart::new("d", "x", "pdf").series(s.clone()).render();
+        let svg = Chart::new("d", "x", "pdf")
+            .series(s.clone())
+            .render()
+            .into_string();
         assert!(svg.contains("class=\"area\"") && svg.ends_with("</svg>"));
         s.mark = Mark::Points(3.0);
         s.links = vec!["/a?x=1&y=2".into(), "/b".into(), "/c".into()];
-        let svg = Chart::new("d", "x", "pdf").series(s).render();
+        let svg = Chart::new("d", "x", "pdf").series(s).render().into_string();
         assert!(svg.contains("<a href=\"/a?x=1&amp;y=2\">"));
     }
 }

@@ -5,7 +5,8 @@
 //! the [`Compute`] pool (never on the async executor), extend the lease while computing,
 //! and write results plus completion in one transaction. A reaper re-queues expired leases.
 
-pub mod queue;
+/// The durable queue of computation tasks (its SQL lives in the store).
+pub use crate::store::queue;
 mod worker;
 
 pub use worker::{start_workers, WorkerHandle};

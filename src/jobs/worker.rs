@@ -218,15 +218,7 @@ impl Writer {
 /// loss and may only lose the latest commits, whose tasks are then still `running` and are
 /// recovered at the next start. Uploads (the data nobody can recompute) keep the pool's FULL.
 async fn connect(state: &WorkerContext) -> Result<SqliteConnection, StoreError> {
-    let mut conn = SqliteConnection::connect_with(&state.db.connect_options()).await?;
-    sqlx::query("PRAGMA synchronous = NORMAL")
-        .execute(&mut conn)
-        .await?;
-    // This connection checkpoints explicitly, after releasing the writer's turn.
-    sqlx::query("PRAGMA wal_autocheckpoint = 0")
-        .execute(&mut conn)
-        .await?;
-    Ok(conn)
+    crate::store::queue::connect_worker(&state.db).await
 }
 
 /// Commits the claim loops' writes: whatever is queued when a transaction begins goes into
@@ -292,10 +284,7 @@ async fn writer(state: WorkerContext, mut rx: mpsc::Receiver<WriteOp>) {
         // lock and the turn is free, so uploads commit meanwhile.
         if let Some(c) = conn.as_mut() {
             if last_checkpoint.elapsed() >= CHECKPOINT_EVERY {
-                if let Err(e) = sqlx::query("PRAGMA wal_checkpoint(PASSIVE)")
-                    .execute(&mut *c)
-                    .await
-                {
+                if let Err(e) = crate::store::queue::checkpoint(c).await {
                     tracing::debug!(error = %e, "checkpoint failed");
                 }
                 last_checkpoint = Instant::now();

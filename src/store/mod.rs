@@ -5,6 +5,7 @@
 
 pub mod measurements;
 pub mod population;
+pub mod queue;
 pub mod results;
 pub mod sections;
 pub mod sessions;

@@ -29,6 +29,8 @@ pub struct PopulationFilter {
 pub struct Population {
     /// Column-wise input of `crate::stats::population_statistics`.
     pub input: PopulationInput,
+    /// Row id of each weld's measurement, per weld index (the key that names the weld).
+    pub measurement_rowids: Vec<i64>,
     /// Latest measurements whose results are not written yet (queued or failed).
     pub pending: usize,
     /// True when loaded one row per weld (pivoted by speed, or the compact form), false when
@@ -161,6 +163,7 @@ pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population,
             inclinations_mrad: inc,
             speeds,
         },
+        measurement_rowids: order.iter().map(|(mid, _)| *mid).collect(),
         pending,
         pivoted: false,
         compact: false,
@@ -250,8 +253,10 @@ pub async fn load_with_speeds(
         })
         .collect();
     let mut inc = Vec::with_capacity(n);
-    for (i, (_, theta, forces)) in welds.into_iter().enumerate() {
+    let mut rowids = Vec::with_capacity(n);
+    for (i, (rowid, theta, forces)) in welds.into_iter().enumerate() {
         inc.push(theta);
+        rowids.push(rowid);
         for (s, col) in cols.iter_mut().enumerate() {
             col.forward_kn[i] = forces[2 * s];
             col.reverse_kn[i] = forces[2 * s + 1];
@@ -269,6 +274,7 @@ pub async fn load_with_speeds(
             inclinations_mrad: inc,
             speeds: cols,
         },
+        measurement_rowids: rowids,
         pending,
         pivoted: true,
         compact: false,
@@ -626,6 +632,7 @@ fn assemble(s: Scanned) -> Population {
             inclinations_mrad: inc,
             speeds: cols,
         },
+        measurement_rowids: welds.iter().map(|w| w.rowid).collect(),
         pending,
         pivoted: true,
         compact: true,

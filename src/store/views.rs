@@ -43,27 +43,30 @@ pub struct SectionOverview {
     pub contact_loss: i64,
 }
 
-/// Per-section counts and means over each weld's latest measurement.
+/// Per-section counts and means over each weld's latest measurement: the `welds` table
+/// (one row per weld with its summary at the line speed), one pass over it.
 pub async fn sections_overview(pool: &SqlitePool) -> Result<Vec<SectionOverview>, StoreError> {
-    let sql = format!(
+    Ok(sqlx::query_as(
+        // One sequential scan of `welds` (NOT INDEXED: through an index every row is a
+        // random lookup, 3x slower for 100 000 welds), aggregated before the join.
         "SELECT s.section_id, s.name, s.line_speed_kmh, s.rail,
-            (SELECT COUNT(DISTINCT weld_id) FROM measurements x WHERE x.section_id = s.section_id) AS welds,
+            COALESCE(a.welds, 0) AS welds,
             (SELECT COUNT(*) FROM measurements x WHERE x.section_id = s.section_id) AS measurements,
-            COUNT(l.measurement_id) FILTER (WHERE l.computed_at IS NOT NULL) AS computed,
-            AVG(l.max_abs_inclination_mrad) AS mean_inclination_mrad,
-            COUNT(l.measurement_id) FILTER (WHERE l.line_speed_qi > 1) AS qi_over_1,
-            COUNT(l.measurement_id) FILTER (WHERE l.loss = 1) AS contact_loss
-         FROM sections s
-         LEFT JOIN (
-            SELECT m.section_id, m.measurement_id, m.computed_at, m.max_abs_inclination_mrad,
-                   m.line_speed_qi,
-                   (SELECT MAX(r.contact_loss) FROM results r WHERE r.measurement_id = m.measurement_id
-                      AND r.speed_kmh = m.line_speed_kmh) AS loss
-            FROM measurements m WHERE {LATEST}
-         ) l ON l.section_id = s.section_id
-         GROUP BY s.section_id ORDER BY s.section_id"
-    );
-    Ok(sqlx::query_as(&sql).fetch_all(pool).await?)
+            COALESCE(a.computed, 0) AS computed,
+            a.mean_inclination_mrad,
+            COALESCE(a.qi_over_1, 0) AS qi_over_1,
+            COALESCE(a.contact_loss, 0) AS contact_loss
+         FROM sections s LEFT JOIN (
+            SELECT section_id, COUNT(*) AS welds, COUNT(computed_at) AS computed,
+                   AVG(max_abs_inclination_mrad) AS mean_inclination_mrad,
+                   COUNT(*) FILTER (WHERE qi > 1) AS qi_over_1,
+                   COUNT(*) FILTER (WHERE contact_loss = 1) AS contact_loss
+            FROM welds NOT INDEXED GROUP BY section_id
+         ) a ON a.section_id = s.section_id
+         ORDER BY s.section_id",
+    )
+    .fetch_all(pool)
+    .await?)
 }
 
 /// One section's header data.
@@ -109,28 +112,28 @@ pub struct WorstWeld {
 }
 
 /// The `limit` welds with the largest force at their section's line speed, network-wide or
-/// in one section.
+/// in one section: the `welds` table's summaries (a top-`limit` pass over one row per weld),
+/// the DAF flag read from the results of only those welds.
 pub async fn worst_welds(
     pool: &SqlitePool,
     section_id: Option<&str>,
     limit: i64,
 ) -> Result<Vec<WorstWeld>, StoreError> {
-    let sql = format!(
-        "SELECT m.section_id, m.weld_id, m.measurement_id, m.measured_at, m.position_km, m.rail_side,
-                r.speed_kmh AS line_speed_kmh, m.max_abs_inclination_mrad,
-                MAX(r.max_abs_force_kn) AS max_abs_force_kn, MAX(r.qi) AS qi,
-                MAX(r.contact_loss) AS contact_loss, MAX(r.outside_linear_range) AS outside_linear_range
-         FROM measurements m JOIN results r
-           ON r.measurement_id = m.measurement_id AND r.speed_kmh = m.line_speed_kmh
-         WHERE (?1 IS NULL OR m.section_id = ?1) AND {LATEST}
-         GROUP BY m.measurement_id
-         ORDER BY max_abs_force_kn DESC, m.weld_id LIMIT ?2"
-    );
-    Ok(sqlx::query_as(&sql)
-        .bind(section_id)
-        .bind(limit)
-        .fetch_all(pool)
-        .await?)
+    Ok(sqlx::query_as(
+        "SELECT w.section_id, w.weld_id, w.measurement_id, w.measured_at, w.position_km,
+                w.rail_side, w.line_speed_kmh, w.max_abs_inclination_mrad, w.max_abs_force_kn,
+                w.qi, w.contact_loss,
+                (SELECT MAX(r.outside_linear_range) FROM results r
+                  WHERE r.measurement_id = w.measurement_id AND r.speed_kmh = w.line_speed_kmh)
+                  AS outside_linear_range
+         FROM welds w
+         WHERE (?1 IS NULL OR w.section_id = ?1) AND w.max_abs_force_kn IS NOT NULL
+         ORDER BY w.max_abs_force_kn DESC, w.weld_id LIMIT ?2",
+    )
+    .bind(section_id)
+    .bind(limit)
+    .fetch_all(pool)
+    .await?)
 }
 
 /// One measurement of a weld, for the weld's history table.
@@ -186,51 +189,26 @@ pub async fn progress(pool: &SqlitePool) -> Result<Progress, StoreError> {
     .await?)
 }
 
-/// One result row of a population: the latest measurement of a weld at one speed and
-/// direction. Numbers only (no text), so that a network of many welds decodes fast.
-#[derive(Debug, Clone, Copy, PartialEq, sqlx::FromRow)]
-pub struct PopulationRow {
-    /// Row id of the measurement: the weld's key within a population.
-    pub mkey: i64,
-    /// Max absolute inclination of the smoothed 5 mm signal (mrad).
-    pub max_abs_inclination_mrad: f64,
-    /// Speed (km/h).
-    pub speed_kmh: f64,
-    /// True for the reverse running direction.
-    pub reverse: bool,
-    /// Max absolute dynamic force (kN).
-    pub max_abs_force_kn: f64,
-}
-
-/// Results of the latest computed measurement of every weld of one section, grouped by
-/// measurement (rows of one weld are adjacent).
-pub async fn population_rows(
+/// Section and weld id of each of `rowids` (measurement row ids, e.g. the points a chart
+/// kept), in chunks of bound variables; unknown row ids are left out.
+pub async fn welds_of_rowids(
     pool: &SqlitePool,
-    section_id: &str,
-) -> Result<Vec<PopulationRow>, StoreError> {
-    let sql = format!(
-        "SELECT m.rowid AS mkey, m.max_abs_inclination_mrad, r.speed_kmh, \
-         (r.direction = 'reverse') AS reverse, r.max_abs_force_kn \
-         FROM measurements m JOIN results r ON r.measurement_id = m.measurement_id \
-         WHERE m.section_id = ?1 AND {LATEST} ORDER BY m.rowid, r.speed_kmh, r.direction"
-    );
-    Ok(sqlx::query_as(&sql)
-        .bind(section_id)
-        .fetch_all(pool)
-        .await?)
-}
-
-/// Weld id of each measurement row id of a section (for links from charts).
-pub async fn weld_keys(
-    pool: &SqlitePool,
-    section_id: &str,
-) -> Result<HashMap<i64, String>, StoreError> {
-    let rows: Vec<(i64, String)> =
-        sqlx::query_as("SELECT rowid, weld_id FROM measurements WHERE section_id = ?")
-            .bind(section_id)
-            .fetch_all(pool)
-            .await?;
-    Ok(rows.into_iter().collect())
+    rowids: &[i64],
+) -> Result<HashMap<i64, (String, String)>, StoreError> {
+    let mut out = HashMap::with_capacity(rowids.len());
+    for chunk in rowids.chunks(IN_CHUNK) {
+        let mut qb = QueryBuilder::<Sqlite>::new(
+            "SELECT rowid, section_id, weld_id FROM measurements WHERE rowid IN (",
+        );
+        let mut sep = qb.separated(", ");
+        for r in chunk {
+            sep.push_bind(*r);
+        }
+        sep.push_unseparated(")");
+        let rows: Vec<(i64, String, String)> = qb.build_query_as().fetch_all(pool).await?;
+        out.extend(rows.into_iter().map(|(r, s, w)| (r, (s, w))));
+    }
+    Ok(out)
 }
 
 fn push_section_filter(qb: &mut QueryBuilder<'_, Sqlite>, section_ids: &[String]) {

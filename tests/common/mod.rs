@@ -15,6 +15,8 @@ use tower::ServiceExt;
 use weldforce::api::{self, AppState, ServiceConfig};
 use weldforce::store::tokens::Scope;
 
+pub mod synthetic;
+
 /// The parsed openapi.yaml.
 pub struct Spec {
     /// The document as JSON.

@@ -21,12 +21,12 @@
 //! On shutdown the listener closes at once, every connection is told to finish the request
 //! in hand and close, and [`serve_listener`] returns when the last one has ended.
 
-use super::AppError;
 pub use crate::app::config::{
     EdgeLimits, DEFAULT_BODY_TIMEOUT, DEFAULT_HEADER_TIMEOUT, DEFAULT_IDLE_TIMEOUT,
     DEFAULT_MAX_CONNECTIONS, DEFAULT_MAX_UPLOADS, DEFAULT_OVERFLOW,
     DEFAULT_OVERFLOW_HEADER_TIMEOUT,
 };
+use crate::app::AppError;
 use crate::app::AppState;
 use axum::extract::{Request, State};
 use axum::middleware::Next;

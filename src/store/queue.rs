@@ -1,8 +1,8 @@
 //! The durable queue in SQLite: jobs (one per upload or re-computation) and their tasks
 //! (one per measurement), claimed with leases.
 
-use crate::store::results::{self, Computed};
-use crate::store::{now_text, now_unix, random_hex, StoreError};
+use super::results::{self, Computed};
+use super::{now_text, now_unix, random_hex, StoreError};
 use serde::Serialize;
 use sqlx::{QueryBuilder, Sqlite, SqliteConnection, SqlitePool};
 use std::collections::{BTreeMap, HashMap, HashSet};
@@ -494,4 +494,28 @@ pub async fn status_counts(pool: &SqlitePool) -> Result<Vec<(String, String, i64
     )
     .fetch_all(pool)
     .await?)
+}
+
+/// A connection for the workers' writer: like the pool's, but with `synchronous = NORMAL`
+/// and without automatic checkpoints (the writer checkpoints with [`checkpoint`] after
+/// releasing its turn). Results, claims and leases can always be recomputed or re-taken from
+/// the stored measurements, so their commits need not wait for the disk.
+pub async fn connect_worker(pool: &SqlitePool) -> Result<SqliteConnection, StoreError> {
+    use sqlx::Connection;
+    let mut conn = SqliteConnection::connect_with(&pool.connect_options()).await?;
+    sqlx::query("PRAGMA synchronous = NORMAL")
+        .execute(&mut conn)
+        .await?;
+    sqlx::query("PRAGMA wal_autocheckpoint = 0")
+        .execute(&mut conn)
+        .await?;
+    Ok(conn)
+}
+
+/// A PASSIVE WAL checkpoint on `conn`: takes no write lock, so uploads commit meanwhile.
+pub async fn checkpoint(conn: &mut SqliteConnection) -> Result<(), StoreError> {
+    sqlx::query("PRAGMA wal_checkpoint(PASSIVE)")
+        .execute(conn)
+        .await?;
+    Ok(())
 }

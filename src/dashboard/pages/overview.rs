@@ -1,0 +1,516 @@
+//! The network overview (`/dashboard`): sections, worst welds and the Section 8 forecast.
+
+use super::{nav, pooled_gamma_text, statistics_of, DirChoice};
+use crate::app::statistics::StatisticsAnswer;
+use crate::app::AppError;
+use crate::app::AppState;
+use crate::dashboard::layout::{
+    cards, figure, flags, num, page, pct, qi_cell, section_href, weld_href,
+};
+use crate::dashboard::svg::{colour, Chart, LegendPos, Mark, Series};
+use crate::dashboard::{html_response, reader, PageError};
+use crate::http::RequireRead;
+use crate::stats::forecast::{
+    forecast, Dispersion, Forecast, ForecastInput, GammaSource, PAPER_GAMMA,
+};
+use crate::stats::PopulationStatistics;
+use crate::store::views::{self as queries, Progress, SectionOverview, WorstWeld};
+use axum::extract::{OriginalUri, State};
+use axum::http::{HeaderMap, StatusCode};
+use axum::response::Response;
+use maud::{html, Markup};
+use std::sync::Arc;
+
+/// Worst welds on the overview.
+const WORST: i64 = 15;
+
+/// Everything the overview shows.
+struct OverviewData {
+    /// Signed in with a token (the sign-out button).
+    signed_in: bool,
+    sections: Vec<SectionOverview>,
+    progress: Progress,
+    worst: Vec<WorstWeld>,
+    /// Statistics of the whole network.
+    net: Arc<StatisticsAnswer>,
+    /// Statistics per section, in the order of `sections`.
+    per_section: Vec<Arc<StatisticsAnswer>>,
+    /// Welds of the network.
+    n_welds_total: i64,
+    forecast: ForecastView,
+}
+
+/// The Section 8 forecast of the network, or why there is none.
+enum ForecastView {
+    /// No computed welds: no mean and spread to forecast from.
+    NoWelds,
+    /// The forecast rejected its input.
+    Failed(String),
+    /// The forecast and the inclination summary it came from.
+    Ready {
+        mean: f64,
+        sd: Option<f64>,
+        n: usize,
+        forecast: Box<Forecast>,
+    },
+}
+
+/// `GET /dashboard`: sections, worst welds and the Section 8 forecast for the network.
+pub(crate) async fn overview(
+    State(state): State<AppState>,
+    uri: OriginalUri,
+    headers: HeaderMap,
+    auth: Result<RequireRead, AppError>,
+) -> Result<Response, PageError> {
+    let signed_in = reader(auth, &uri, &headers)?;
+    let data = load(&state, signed_in).await?;
+    Ok(html_response(StatusCode::OK, render(&data)))
+}
+
+/// Fetches what the overview shows (the data side; no HTML here).
+async fn load(state: &AppState, signed_in: bool) -> Result<OverviewData, PageError> {
+    let db = &state.db;
+    let sections = queries::sections_overview(db).await?;
+    let progress = queries::progress(db).await?;
+    let worst = queries::worst_welds(db, None, WORST).await?;
+    // The network's and each section's statistics: cached, shared with the API.
+    let net = statistics_of(state, None).await?;
+    let mut per_section = Vec::with_capacity(sections.len());
+    for s in &sections {
+        per_section.push(statistics_of(state, Some(&s.section_id)).await?);
+    }
+    let n_welds_total: i64 = sections.iter().map(|s| s.welds).sum();
+    let forecast = forecast_view(&state.config.speeds_kmh, &net, &sections, n_welds_total);
+    Ok(OverviewData {
+        signed_in,
+        sections,
+        progress,
+        worst,
+        net,
+        per_section,
+        n_welds_total,
+        forecast,
+    })
+}
+
+/// The network's forecast at the configured speeds and every section's line speed, with the
+/// network's own pooled γ when it has enough welds.
+fn forecast_view(
+    config_speeds: &[f64],
+    net: &StatisticsAnswer,
+    sections: &[SectionOverview],
+    welds: i64,
+) -> ForecastView {
+    let Some(sum) = net.response.statistics.inclination.summary.as_ref() else {
+        return ForecastView::NoWelds;
+    };
+    let mut speeds = config_speeds.to_vec();
+    speeds.extend(sections.iter().map(|s| s.line_speed_kmh));
+    speeds.retain(|v| v.is_finite() && (5.0..=500.0).contains(v));
+    speeds.sort_by(f64::total_cmp);
+    speeds.dedup();
+    let (gamma, source) = match net.forecast_gamma() {
+        Some(g) => (g, GammaSource::NetworkPooledFit),
+        None => (PAPER_GAMMA, GammaSource::PaperDefault),
+    };
+    let dispersion = match sum.sd {
+        Some(sd) if sd > 0.0 => Dispersion::Sd(sd),
+        _ => Dispersion::Table2Cov,
+    };
+    let input = ForecastInput {
+        mean_inclination_mrad: sum.mean,
+        dispersion,
+        speeds_kmh: speeds,
+        threshold_kn: crate::stats::STATIC_WHEEL_LOAD_KN,
+        welds: u64::try_from(welds).ok().filter(|w| *w > 0),
+        gamma,
+        gamma_source: source,
+        density_points: 121,
+    };
+    match forecast(&input) {
+        Ok(f) => ForecastView::Ready {
+            mean: sum.mean,
+            sd: sum.sd,
+            n: sum.n,
+            forecast: Box::new(f),
+        },
+        Err(e) => ForecastView::Failed(e.to_string()),
+    }
+}
+
+/// Renders the overview from its data (no I/O here).
+fn render(d: &OverviewData) -> Markup {
+    let qi_over: i64 = d.sections.iter().map(|s| s.qi_over_1).sum();
+    let loss: i64 = d.sections.iter().map(|s| s.contact_loss).sum();
+    let computed: i64 = d.sections.iter().map(|s| s.computed).sum();
+    let share = |k: i64| (computed > 0).then(|| k as f64 / computed as f64);
+    let net = &d.net.response.statistics;
+    let net_mean = net.inclination.summary.as_ref().map(|s| s.mean);
+    let body = html! {
+        h1 { "Weld network" }
+        p class="lead" {
+            "Dynamic wheel–rail contact forces at rail welds, per track section, from the latest \
+             measurement of each weld."
+        }
+        (progress_notice(&d.progress))
+        (cards(&[
+            ("Track sections", d.sections.len().to_string()),
+            ("Welds", d.n_welds_total.to_string()),
+            ("Measurements", d.progress.measurements.to_string()),
+            ("Mean max inclination", format!("{} mrad", num(net_mean, 2))),
+            (
+                "Pooled γ (kN per m/s·mrad)",
+                pooled_gamma_text(net, DirChoice::Forward),
+            ),
+            ("QI > 1 at line speed", pct(share(qi_over))),
+            ("Contact loss at line speed", pct(share(loss))),
+        ]))
+        h2 { "Track sections" }
+        (sections_table(&d.sections, &d.per_section))
+        h2 id="worst" { "Worst welds" }
+        p class="lead" {
+            "Largest dynamic force at each section's line speed (either running direction), \
+             latest measurement."
+        }
+        (worst_table(&d.worst, true))
+        h2 id="forecast" { "Forecast for the network (Section 8)" }
+        (forecast_block(&d.forecast, net))
+        h2 { "Exports" }
+        p {
+            a href="/api/v1/export/welds.csv" { "All welds as CSV" } " · "
+            a href="/api/v1/export/welds.json" { "as JSON" } " (one row per weld and speed)."
+        }
+    };
+    let nav_items: Vec<(String, String)> = d
+        .sections
+        .iter()
+        .map(|s| (section_href(&s.section_id), s.name.clone()))
+        .collect();
+    page("Network", &nav(&nav_items), d.signed_in, body)
+}
+
+/// A notice while results are still being computed.
+fn progress_notice(p: &Progress) -> Markup {
+    html! {
+        @if p.measurements > 0 && p.computed < p.measurements {
+            p class="notice" {
+                (format!(
+                    "Computing: {} of {} measurements have results ({:.0} %). ",
+                    p.computed,
+                    p.measurements,
+                    100.0 * p.computed as f64 / p.measurements as f64
+                ))
+                "Figures cover the computed welds; reload for more."
+            }
+        }
+    }
+}
+
+fn sections_table(sections: &[SectionOverview], stats: &[Arc<StatisticsAnswer>]) -> Markup {
+    html! {
+        div class="scroll" {
+            table {
+                thead {
+                    tr {
+                        th class="l" { "Section" }
+                        th { "Line speed (km/h)" }
+                        th class="l" { "Rail" }
+                        th { "Welds" }
+                        th { "Measurements" }
+                        th { "Computed" }
+                        th { "Mean max inclination (mrad)" }
+                        th { "Pooled γ (kN per m/s·mrad)" }
+                        th { "QI > 1" }
+                        th { "Contact loss" }
+                    }
+                }
+                tbody {
+                    @for (s, st) in sections.iter().zip(stats) {
+                        @let sh = |k: i64| (s.computed > 0).then(|| k as f64 / s.computed as f64);
+                        tr {
+                            td class="l" {
+                                a href=(section_href(&s.section_id)) { (s.name) }
+                                br;
+                                span class="muted" { (s.section_id) }
+                            }
+                            td { (num(Some(s.line_speed_kmh), 0)) }
+                            td class="l" { (s.rail) }
+                            td { (s.welds) }
+                            td { (s.measurements) }
+                            td { (s.computed) }
+                            td { (num(s.mean_inclination_mrad, 2)) }
+                            td { (pooled_gamma_text(&st.response.statistics, DirChoice::Forward)) }
+                            td { (pct(sh(s.qi_over_1))) }
+                            td { (pct(sh(s.contact_loss))) }
+                        }
+                    }
+                    @if sections.is_empty() {
+                        tr {
+                            td class="l muted" colspan="10" {
+                                "No sections yet: create one with POST /api/v1/sections."
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn worst_table(worst: &[WorstWeld], with_section: bool) -> Markup {
+    html! {
+        div class="scroll" {
+            table {
+                thead {
+                    tr {
+                        th { "#" }
+                        @if with_section {
+                            th class="l" { "Section" }
+                        }
+                        th class="l" { "Weld" }
+                        th { "Position (km)" }
+                        th class="l" { "Rail" }
+                        th class="l" { "Measured" }
+                        th { "Max inclination (mrad)" }
+                        th { "Line speed (km/h)" }
+                        th { "Max |F| (kN)" }
+                        th { "QI" }
+                        th class="l" { "Flags" }
+                    }
+                }
+                tbody {
+                    @for (i, w) in worst.iter().enumerate() {
+                        tr {
+                            td { (i + 1) }
+                            @if with_section {
+                                td class="l" {
+                                    a href=(section_href(&w.section_id)) { (w.section_id) }
+                                }
+                            }
+                            td class="l" {
+                                a href=(weld_href(&w.section_id, &w.weld_id)) { (w.weld_id) }
+                            }
+                            td { (num(w.position_km, 3)) }
+                            td class="l" { (w.rail_side.as_deref().unwrap_or("–")) }
+                            td class="l" { (w.measured_at.get(..10).unwrap_or(&w.measured_at)) }
+                            td { (num(Some(w.max_abs_inclination_mrad), 2)) }
+                            td { (num(Some(w.line_speed_kmh), 0)) }
+                            td { (num(Some(w.max_abs_force_kn), 1)) }
+                            (qi_cell(Some(w.qi)))
+                            td class="l" { (flags(w.contact_loss, w.outside_linear_range)) }
+                        }
+                    }
+                    @if worst.is_empty() {
+                        tr { td class="l muted" colspan="11" { "No computed welds yet." } }
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn forecast_block(view: &ForecastView, net: &PopulationStatistics) -> Markup {
+    let (mean, sd, n, f) = match view {
+        ForecastView::NoWelds => {
+            return html! {
+                p class="muted" {
+                    "No computed welds yet: the forecast needs the mean and spread of the max \
+                     inclination."
+                }
+            }
+        }
+        ForecastView::Failed(e) => return html! { p class="muted" { "No forecast: " (e) } },
+        ForecastView::Ready {
+            mean,
+            sd,
+            n,
+            forecast,
+        } => (*mean, *sd, *n, forecast.as_ref()),
+    };
+    let src = match f.gamma_source {
+        GammaSource::NetworkPooledFit => "the network's own pooled fit",
+        GammaSource::PaperDefault => "the paper's 0.19 (fewer than 30 computed welds)",
+        GammaSource::Request => "the request",
+    };
+    let observed: Vec<(f64, f64)> = net
+        .mean_force_vs_speed
+        .forward
+        .points
+        .iter()
+        .map(|p| (p.speed_kmh, p.mean_kn))
+        .collect();
+    html! {
+        p class="lead" {
+            (format!(
+                "From only the mean ({mean:.2} mrad) and standard deviation ({} mrad) of the max \
+                 inclination of {n} welds: F = γ·V·θ with γ = {:.3} kN per (m/s·mrad) from {src}; \
+                 the force is lognormal with the inclination's σ. Threshold: the static wheel load \
+                 {:.1} kN (contact loss).",
+                num(sd, 2),
+                f.gamma_kn_per_mps_mrad,
+                f.threshold_kn
+            ))
+        }
+        div class="scroll" {
+            table {
+                thead {
+                    tr {
+                        th { "Speed (km/h)" }
+                        th { "Mean F (kN)" }
+                        th { "SD (kN)" }
+                        th { "Median (kN)" }
+                        th { "P95 (kN)" }
+                        th { "P99 (kN)" }
+                        th { "P(F > Q)" }
+                        th { "Expected welds above Q" }
+                        th { "Observed mean F (kN)" }
+                    }
+                }
+                tbody {
+                    @for s in &f.speeds {
+                        @let fit = &s.force.fit;
+                        @let obs = observed
+                            .iter()
+                            .find(|(v, _)| (v - s.speed_kmh).abs() < 1e-9)
+                            .map(|o| o.1);
+                        tr {
+                            td { (num(Some(s.speed_kmh), 0)) }
+                            td { (num(Some(fit.mean()), 1)) }
+                            td { (num(Some(fit.sd()), 1)) }
+                            td { (num(Some(fit.median()), 1)) }
+                            td { (num(fit.quantile(0.95), 1)) }
+                            td { (num(fit.quantile(0.99), 1)) }
+                            td { (format_prob(s.probability_above_threshold)) }
+                            td { (num(s.expected_welds_above_threshold, 1)) }
+                            td { (num(obs, 1)) }
+                        }
+                    }
+                }
+            }
+        }
+        div class="charts" {
+            (forecast_mean_chart(f, observed))
+            (forecast_density_chart(f))
+        }
+    }
+}
+
+/// Fig. 18: mean force against speed, forecast and observed.
+fn forecast_mean_chart(f: &Forecast, observed: Vec<(f64, f64)>) -> Markup {
+    let mean_line: Vec<(f64, f64)> = f
+        .speeds
+        .iter()
+        .map(|s| (s.speed_kmh, s.force.fit.mean()))
+        .collect();
+    let p95_line: Vec<(f64, f64)> = f
+        .speeds
+        .iter()
+        .filter_map(|s| s.force.fit.quantile(0.95).map(|q| (s.speed_kmh, q)))
+        .collect();
+    let chart = Chart::new(
+        "Mean max dynamic force against speed (Fig. 18)",
+        "train speed (km/h)",
+        "max |dynamic force| (kN)",
+    )
+    .id("forecast-mean")
+    .series(Series {
+        name: "forecast mean".into(),
+        colour: colour(0).into(),
+        mark: Mark::Line,
+        points: mean_line,
+        links: vec![],
+    })
+    .series(Series {
+        name: "forecast 95 % quantile".into(),
+        colour: colour(0).into(),
+        mark: Mark::Dashed,
+        points: p95_line,
+        links: vec![],
+    })
+    .series(Series {
+        name: "observed mean (forward)".into(),
+        colour: colour(1).into(),
+        mark: Mark::Points(4.0),
+        points: observed,
+        links: vec![],
+    })
+    .hline(f.threshold_kn, "static wheel load Q")
+    .x_range(0.0, 350.0);
+    figure(
+        chart.render(),
+        "Lines: the forecast from the inclination's mean and spread; points: the computed welds.",
+    )
+}
+
+/// Fig. 17: the forecast densities.
+fn forecast_density_chart(f: &Forecast) -> Markup {
+    let mut dens = Chart::new(
+        "Forecast densities of the max dynamic force (Fig. 17)",
+        "max |dynamic force| (kN)",
+        "probability density (1/kN)",
+    )
+    .id("forecast-densities")
+    .legend(LegendPos::TopRight);
+    for (i, s) in f.speeds.iter().enumerate() {
+        if let Some(d) = &s.density {
+            dens = dens.series(Series {
+                name: format!("{:.0} km/h", s.speed_kmh),
+                colour: colour(i).into(),
+                mark: Mark::Line,
+                points: d.x.iter().copied().zip(d.pdf.iter().copied()).collect(),
+                links: vec![],
+            });
+        }
+    }
+    figure(
+        dens.render(),
+        "Lognormal densities of the forecast force per speed.",
+    )
+}
+
+fn format_prob(p: f64) -> String {
+    if p <= 0.0 {
+        "0".into()
+    } else if p < 1e-4 {
+        format!("{p:.1e}")
+    } else {
+        format!("{:.2} %", 100.0 * p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn probabilities_format() {
+        assert_eq!(format_prob(0.0), "0");
+        assert_eq!(format_prob(0.0123), "1.23 %");
+        assert_eq!(format_prob(2e-6), "2.0e-6");
+    }
+
+    #[test]
+    fn tables_escape_names_and_link_welds() {
+        let w = WorstWeld {
+            section_id: "s<1>".into(),
+            weld_id: "w/\"2\"".into(),
+            measurement_id: "m".into(),
+            measured_at: "2025-01-02T03:04:05Z".into(),
+            position_km: Some(1.5),
+            rail_side: None,
+            line_speed_kmh: 140.0,
+            max_abs_inclination_mrad: 2.0,
+            max_abs_force_kn: 30.0,
+            qi: 1.2,
+            contact_loss: true,
+            outside_linear_range: false,
+        };
+        let t = worst_table(&[w], true).into_string();
+        assert!(t.contains("s&lt;1&gt;") && t.contains("w/&quot;2&quot;"));
+        assert!(t.contains("href=\"/dashboard/sections/s%3C1%3E/welds/w%2F%222%22\""));
+        assert!(t.contains("<td class=\"bad\">1.20</td>") && t.contains("2025-01-02<"));
+        assert!(worst_table(&[], true)
+            .into_string()
+            .contains("No computed welds yet."));
+    }
+}

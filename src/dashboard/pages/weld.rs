@@ -1,0 +1,499 @@
+//! A weld page (`/dashboard/sections/{id}/welds/{weld_id}`): geometry (Fig. 10), force
+//! history, wheel and rail displacement (Fig. 9), results per speed, re-measurements.
+
+use super::{bad_query, nav, param, Pairs};
+use crate::analysis::{History, SpeedResult};
+use crate::app::history::{self, MAX_HISTORY_WORK};
+use crate::app::AppError;
+use crate::app::AppState;
+use crate::dashboard::layout::{
+    cards, figure, flags, num, page, qi_cell, section_href, url_encode, weld_href,
+};
+use crate::dashboard::svg::{colour, Chart, LegendPos, Mark, Series};
+use crate::dashboard::{html_response, reader, PageError};
+use crate::geometry::Profile;
+use crate::http::RequireRead;
+use crate::model::Direction;
+use crate::store;
+use crate::store::measurements::MeasurementMeta;
+use crate::store::sections::Section;
+use crate::store::views::{self as queries, WeldMeasurement};
+use axum::extract::{OriginalUri, Path, State};
+use axum::http::{HeaderMap, StatusCode};
+use axum::response::Response;
+use maud::{html, Markup};
+use std::fmt::Write as _;
+
+/// Instants of a force history on the weld page.
+const HISTORY_POINTS: usize = 1500;
+
+/// What the page asks for: a measurement of the weld (latest if none), a speed, a direction.
+/// Parsed up front, but reported only after the weld was found (a 404 before a 400, as ever).
+struct Selection {
+    measurement_id: Option<String>,
+    speed_kmh: Result<Option<f64>, PageError>,
+    direction: Result<Direction, PageError>,
+}
+
+/// Everything a weld page shows.
+struct WeldData {
+    /// Signed in with a token (the sign-out button).
+    signed_in: bool,
+    section_id: String,
+    weld_id: String,
+    sec: Section,
+    /// Every measurement of the weld, oldest first.
+    history_list: Vec<WeldMeasurement>,
+    /// The measurement shown.
+    chosen: WeldMeasurement,
+    meta: MeasurementMeta,
+    /// Its stored results, per speed and direction.
+    results: Vec<SpeedResult>,
+    /// Speeds offered in the selector.
+    speeds: Vec<f64>,
+    /// The overpass shown.
+    speed: f64,
+    direction: Direction,
+    /// Its force and displacement histories.
+    hist: History,
+    /// The measured profile and its smoothed heights (mm), the model's input.
+    profile: Profile,
+    smoothed_mm: Vec<f64>,
+    /// Points of the running average (the chart's legend says so).
+    smoothing_points: usize,
+}
+
+/// `GET /dashboard/sections/{section_id}/welds/{weld_id}`: geometry (Fig. 10), force history,
+/// wheel and rail displacement (Fig. 9), results per speed, re-measurements.
+pub(crate) async fn weld(
+    State(state): State<AppState>,
+    uri: OriginalUri,
+    headers: HeaderMap,
+    auth: Result<RequireRead, AppError>,
+    Path((section_id, weld_id)): Path<(String, String)>,
+    q: Pairs,
+) -> Result<Response, PageError> {
+    let signed_in = reader(auth, &uri, &headers)?;
+    bad_query(&q)?;
+    let selection = Selection {
+        measurement_id: param(&q, "measurement_id").map(str::to_string),
+        speed_kmh: param(&q, "speed_kmh").map(parse_speed).transpose(),
+        direction: parse_direction(param(&q, "direction")),
+    };
+    let data = load(&state, section_id, weld_id, selection, signed_in).await?;
+    Ok(html_response(StatusCode::OK, render(&data)))
+}
+
+fn parse_speed(s: &str) -> Result<f64, PageError> {
+    s.parse::<f64>()
+        .ok()
+        .filter(|v| {
+            v.is_finite()
+                && (crate::analysis::MIN_SPEED_KMH..=crate::analysis::MAX_SPEED_KMH).contains(v)
+        })
+        .ok_or_else(|| {
+            PageError::BadRequest(format!(
+                "speed_kmh '{s}' is not a speed within {}–{} km/h",
+                crate::analysis::MIN_SPEED_KMH,
+                crate::analysis::MAX_SPEED_KMH
+            ))
+        })
+}
+
+fn parse_direction(s: Option<&str>) -> Result<Direction, PageError> {
+    match s {
+        None | Some("forward") => Ok(Direction::Forward),
+        Some("reverse") => Ok(Direction::Reverse),
+        Some(o) => Err(PageError::BadRequest(format!(
+            "direction '{o}' is not one of forward, reverse"
+        ))),
+    }
+}
+
+/// Fetches what a weld page shows (the data side; no HTML here).
+async fn load(
+    state: &AppState,
+    section_id: String,
+    weld_id: String,
+    selection: Selection,
+    signed_in: bool,
+) -> Result<WeldData, PageError> {
+    let db = &state.db;
+    let Some(sec) = store::sections::get(db, &section_id).await? else {
+        return Err(PageError::NotFound(format!("no section '{section_id}'")));
+    };
+    let history_list = queries::weld_measurements(db, &section_id, &weld_id).await?;
+    let Some(latest) = history_list.last() else {
+        return Err(PageError::NotFound(format!(
+            "no weld '{weld_id}' in section '{section_id}'"
+        )));
+    };
+    let chosen = match selection.measurement_id.as_deref() {
+        None => latest.clone(),
+        Some(id) => history_list
+            .iter()
+            .find(|m| m.measurement_id == id)
+            .cloned()
+            .ok_or_else(|| {
+                PageError::NotFound(format!("weld '{weld_id}' has no measurement '{id}'"))
+            })?,
+    };
+    let Some(meta) = store::measurements::get_meta(db, &chosen.measurement_id).await? else {
+        return Err(PageError::NotFound(format!(
+            "no measurement '{}'",
+            chosen.measurement_id
+        )));
+    };
+    let results = store::results::for_measurement(db, &chosen.measurement_id).await?;
+    let speeds = state.config.speeds_for(sec.line_speed_kmh);
+    let speed = selection.speed_kmh?.unwrap_or(sec.line_speed_kmh);
+    let direction = selection.direction?;
+
+    // Computed on demand (a few ms, on the read pool); fewer instants for very long
+    // profiles, so that the history stays within the use case's work limit.
+    let samples = usize::try_from(meta.samples).unwrap_or(1).max(1);
+    let points = HISTORY_POINTS.min(MAX_HISTORY_WORK / samples).max(2);
+    let wh = history::history(state, &chosen.measurement_id, speed, direction, points).await?;
+    let smoothing_points = state.compute.config.smoothing_points;
+    Ok(WeldData {
+        signed_in,
+        section_id,
+        weld_id,
+        sec,
+        history_list,
+        chosen,
+        meta,
+        results,
+        speeds,
+        speed,
+        direction,
+        hist: wh.history,
+        profile: wh.profile,
+        smoothed_mm: wh.smoothed_mm,
+        smoothing_points,
+    })
+}
+
+/// Renders a weld page from its data (no I/O here).
+fn render(d: &WeldData) -> Markup {
+    let (sec, meta, hist) = (&d.sec, &d.meta, &d.hist);
+    let (section_id, weld_id) = (d.section_id.as_str(), d.weld_id.as_str());
+    let here = weld_href(section_id, weld_id);
+    let fmax = hist
+        .force_kn
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let fmin = hist.force_kn.iter().copied().fold(f64::INFINITY, f64::min);
+    let line_qi = d
+        .results
+        .iter()
+        .filter(|r| (r.speed_kmh - sec.line_speed_kmh).abs() < 1e-9)
+        .map(|r| r.qi)
+        .reduce(f64::max);
+    let mut speed_opts = d.speeds.clone();
+    if !speed_opts.iter().any(|v| (v - d.speed).abs() < 1e-9) {
+        speed_opts.push(d.speed);
+        speed_opts.sort_by(f64::total_cmp);
+    }
+    let enc = url_encode(&d.chosen.measurement_id);
+    let body = html! {
+        h1 { "Weld " (weld_id) }
+        p class="lead" {
+            "Section " a href=(section_href(section_id)) { (sec.name) }
+            (format!(
+                " · position {} km · {} rail · measured {} · measurement ",
+                num(meta.position_km, 3),
+                meta.rail_side.as_deref().unwrap_or("–"),
+                meta.measured_at
+            ))
+            code { (meta.measurement_id) }
+        }
+        @if meta.computed_at.is_none() {
+            p class="notice" {
+                "The stored results of this measurement are still being computed; the charts \
+                 below are computed on demand."
+            }
+        }
+        (cards(&[
+            (
+                "Max inclination (5 mm)",
+                format!("{} mrad", num(Some(meta.max_abs_inclination_mrad), 2)),
+            ),
+            (
+                "Max inclination (25 mm)",
+                format!("{} mrad", num(Some(meta.max_abs_inclination_25mm_mrad), 2)),
+            ),
+            ("QI at line speed", num(line_qi, 2)),
+            (
+                "Force range at this speed",
+                format!("{} … {} kN", num(Some(fmin), 1), num(Some(fmax), 1)),
+            ),
+        ]))
+        // Selection form.
+        form class="inline" method="get" action=(here) {
+            @if d.history_list.len() > 1 {
+                label {
+                    "Measurement"
+                    select name="measurement_id" data-autosubmit {
+                        @for m in &d.history_list {
+                            option value=(m.measurement_id)
+                                selected[m.measurement_id == d.chosen.measurement_id] {
+                                (m.measured_at.get(..10).unwrap_or(&m.measured_at))
+                                " (" (m.measurement_id) ")"
+                            }
+                        }
+                    }
+                }
+            } @else {
+                input type="hidden" name="measurement_id" value=(d.chosen.measurement_id);
+            }
+            label {
+                "Speed (km/h)"
+                select name="speed_kmh" data-autosubmit {
+                    @for v in &speed_opts {
+                        option value=(v) selected[(v - d.speed).abs() < 1e-9] {
+                            (format!("{v:.0}"))
+                            @if (v - sec.line_speed_kmh).abs() < 1e-9 { " (line speed)" }
+                        }
+                    }
+                }
+            }
+            label {
+                "Direction"
+                select name="direction" data-autosubmit {
+                    @for dir in [Direction::Forward, Direction::Reverse] {
+                        option value=(dir.as_str()) selected[dir == d.direction] { (dir.as_str()) }
+                    }
+                }
+            }
+            button class="primary" type="submit" { "Show" }
+        }
+        div class="charts" {
+            (geometry_chart(d))
+            (force_chart(hist, sec.vehicle.wheel_load_n / 1e3))
+            (displacement_chart(hist))
+        }
+        // Results per speed.
+        h2 id="results" { "Results per speed" }
+        div class="scroll" {
+            table {
+                thead {
+                    tr {
+                        th { "Speed (km/h)" }
+                        th class="l" { "Direction" }
+                        th { "Max F (kN)" }
+                        th { "Min F (kN)" }
+                        th { "Max |F| (kN)" }
+                        th { "Time of max (ms)" }
+                        th { "Position of max (mm)" }
+                        th { "DAF" }
+                        th { "QI" }
+                        th class="l" { "Flags" }
+                        th class="l" {}
+                    }
+                }
+                tbody {
+                    @for r in &d.results {
+                        tr {
+                            td { (num(Some(r.speed_kmh), 0)) }
+                            td class="l" { (r.direction.as_str()) }
+                            td { (num(Some(r.max_force_kn), 1)) }
+                            td { (num(Some(r.min_force_kn), 1)) }
+                            td { (num(Some(r.max_abs_force_kn), 1)) }
+                            td { (num(Some(r.time_of_max_ms), 2)) }
+                            td { (num(Some(r.position_of_max_mm), 0)) }
+                            td { (num(Some(r.daf), 2)) }
+                            (qi_cell(Some(r.qi)))
+                            td class="l" { (flags(r.contact_loss, r.outside_linear_range)) }
+                            td class="l" {
+                                a href={
+                                    (here) "?measurement_id=" (enc) "&speed_kmh=" (r.speed_kmh)
+                                    "&direction=" (r.direction.as_str())
+                                } { "history" }
+                            }
+                        }
+                    }
+                    @if d.results.is_empty() {
+                        tr { td class="l muted" colspan="11" { "Not computed yet." } }
+                    }
+                }
+            }
+        }
+        // Re-measurements.
+        h2 { "Measurements of this weld" }
+        div class="scroll" {
+            table {
+                thead {
+                    tr {
+                        th class="l" { "Measured" }
+                        th class="l" { "Measurement" }
+                        th { "Max inclination (mrad)" }
+                        th { "Max inclination 25 mm (mrad)" }
+                        th { "QI at line speed" }
+                    }
+                }
+                tbody {
+                    @for m in d.history_list.iter().rev() {
+                        tr {
+                            td class="l" { (m.measured_at) }
+                            td class="l" {
+                                a href={ (here) "?measurement_id=" (url_encode(&m.measurement_id)) } {
+                                    (m.measurement_id)
+                                }
+                            }
+                            td { (num(Some(m.max_abs_inclination_mrad), 2)) }
+                            td { (num(Some(m.max_abs_inclination_25mm_mrad), 2)) }
+                            (qi_cell(m.line_speed_qi))
+                        }
+                    }
+                }
+            }
+        }
+        p {
+            "API: "
+            a href={ "/api/v1/measurements/" (enc) } { "measurement (JSON)" }
+            " · "
+            a href={
+                "/api/v1/measurements/" (enc) "/history?speed_kmh=" (d.speed)
+                "&direction=" (d.direction.as_str())
+            } { "history (JSON)" }
+        }
+    };
+    let nav_items = vec![
+        (section_href(section_id), sec.name.clone()),
+        (here.clone(), format!("Weld {weld_id}")),
+    ];
+    page(
+        &format!("Weld {weld_id}"),
+        &nav(&nav_items),
+        d.signed_in,
+        body,
+    )
+}
+
+fn geometry_chart(d: &WeldData) -> Markup {
+    let (dx, x0, points) = (d.profile.dx_mm, d.profile.x0_mm, d.smoothing_points);
+    let xs = |v: &[f64]| -> Vec<(f64, f64)> {
+        v.iter()
+            .enumerate()
+            .map(|(i, h)| (x0 + i as f64 * dx, *h))
+            .collect()
+    };
+    let chart = Chart::new(
+        "Weld geometry (Fig. 10)",
+        "position along the rail (mm)",
+        "height (mm)",
+    )
+    .id("geometry")
+    .legend(LegendPos::Below)
+    .series(Series {
+        name: format!("measured ({dx} mm)"),
+        colour: "#7a7a7a".into(),
+        mark: Mark::Points(1.6),
+        points: xs(&d.profile.z_mm),
+        links: vec![],
+    })
+    .series(Series {
+        name: format!("{points}-point smoothed (model input)"),
+        colour: colour(0).into(),
+        mark: Mark::Line,
+        points: xs(&d.smoothed_mm),
+        links: vec![],
+    });
+    figure(
+        chart.render(),
+        "Heights relative to the chord of the straightedge; the running average models the contact patch.",
+    )
+}
+
+fn force_chart(h: &History, wheel_load_kn: f64) -> Markup {
+    let pts: Vec<(f64, f64)> = h
+        .t_ms
+        .iter()
+        .copied()
+        .zip(h.force_kn.iter().copied())
+        .collect();
+    let fmin = h.force_kn.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut chart = Chart::new(
+        &format!(
+            "Dynamic contact force at {:.0} km/h, {}",
+            h.speed_kmh,
+            h.direction.as_str()
+        ),
+        "time since the wheel entered the profile (ms)",
+        "dynamic contact force (kN)",
+    )
+    .id("force-history")
+    .legend(LegendPos::Below)
+    .series(Series {
+        name: "F(t)".into(),
+        colour: colour(1).into(),
+        mark: Mark::Line,
+        points: pts,
+        links: vec![],
+    });
+    let mut caption =
+        "Dynamic component of the wheel–rail contact force (positive: more compression)."
+            .to_string();
+    // The contact-loss line only where the force comes near it, so small forces stay readable.
+    if fmin < -0.5 * wheel_load_kn {
+        chart = chart.hline(-wheel_load_kn, "−Q: contact loss below");
+    } else {
+        let _ = write!(
+            caption,
+            " Contact loss would need F below −Q = −{wheel_load_kn:.1} kN."
+        );
+    }
+    figure(chart.render(), &caption)
+}
+
+fn displacement_chart(h: &History) -> Markup {
+    let zip =
+        |v: &[f64]| -> Vec<(f64, f64)> { h.t_ms.iter().copied().zip(v.iter().copied()).collect() };
+    let diff: Vec<f64> = h
+        .rail_mm
+        .iter()
+        .zip(&h.wheel_mm)
+        .map(|(r, w)| r - w)
+        .collect();
+    let chart = Chart::new(
+        "Wheel and rail displacement (Fig. 9)",
+        "time since the wheel entered the profile (ms)",
+        "displacement (mm, positive up)",
+    )
+    .id("displacements")
+    .legend(LegendPos::Below)
+    .series(Series {
+        name: "wheel u(t)".into(),
+        colour: colour(0).into(),
+        mark: Mark::Line,
+        points: zip(&h.wheel_mm),
+        links: vec![],
+    })
+    .series(Series {
+        name: "rail w(0, t)".into(),
+        colour: colour(2).into(),
+        mark: Mark::Line,
+        points: zip(&h.rail_mm),
+        links: vec![],
+    })
+    .series(Series {
+        name: "rail − wheel".into(),
+        colour: colour(3).into(),
+        mark: Mark::Dashed,
+        points: zip(&diff),
+        links: vec![],
+    })
+    .series(Series {
+        name: "excitation z(t)".into(),
+        colour: "#444444".into(),
+        mark: Mark::Line,
+        points: zip(&h.excitation_mm),
+        links: vec![],
+    });
+    figure(
+        chart.render(),
+        "Where rail − wheel follows the excitation the response is quasi-static; where it departs, inertia contributes.",
+    )
+}
