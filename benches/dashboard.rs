@@ -11,9 +11,7 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use http_body_util::BodyExt;
 use std::time::Instant;
-use tower::ServiceExt;
 use weldforce::app::DEFAULT_SPEEDS_KMH;
 use weldforce::store::tokens::Scope;
 
@@ -24,14 +22,7 @@ fn ms(t: Instant) -> f64 {
 }
 
 async fn get(router: &axum::Router, path: &str, token: &str) -> (u16, usize) {
-    let req = axum::http::Request::builder()
-        .uri(path)
-        .header("authorization", format!("Bearer {token}"))
-        .body(axum::body::Body::empty())
-        .expect("request");
-    let resp = router.clone().oneshot(req).await.expect("router answers");
-    let status = resp.status().as_u16();
-    let body = resp.into_body().collect().await.expect("body").to_bytes();
+    let (status, _, body) = common::synthetic::bearer_get(router, path, token).await;
     (status, body.len())
 }
 

@@ -4,26 +4,16 @@
 
 mod common;
 
-use http_body_util::BodyExt;
 use serde_json::Value;
-use tower::ServiceExt;
 use weldforce::app::DEFAULT_SPEEDS_KMH;
 use weldforce::store::tokens::Scope;
 
 async fn get(router: &axum::Router, path: &str, token: &str) -> (u16, Option<String>, String) {
-    let req = axum::http::Request::builder()
-        .uri(path)
-        .header("authorization", format!("Bearer {token}"))
-        .body(axum::body::Body::empty())
-        .expect("request");
-    let resp = router.clone().oneshot(req).await.expect("router answers");
-    let status = resp.status().as_u16();
-    let cache = resp
-        .headers()
+    let (status, headers, body) = common::synthetic::bearer_get(router, path, token).await;
+    let cache = headers
         .get(weldforce::api::statistics::CACHE_HEADER)
         .and_then(|v| v.to_str().ok())
         .map(str::to_string);
-    let body = resp.into_body().collect().await.expect("body").to_bytes();
     (status, cache, String::from_utf8_lossy(&body).into_owned())
 }
 

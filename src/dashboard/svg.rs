@@ -65,6 +65,19 @@ pub struct Series {
     pub links: Vec<String>,
 }
 
+impl Series {
+    /// The lognormal density of one speed as a line in the speed's colour (`i`-th speed).
+    pub fn speed_density(i: usize, speed_kmh: f64, x: &[f64], pdf: &[f64]) -> Self {
+        Series {
+            name: format!("{speed_kmh:.0} km/h"),
+            colour: colour(i).into(),
+            mark: Mark::Line,
+            points: x.iter().copied().zip(pdf.iter().copied()).collect(),
+            links: vec![],
+        }
+    }
+}
+
 /// A chart in the making; [`Chart::render`] writes the SVG.
 #[derive(Debug, Clone)]
 pub struct Chart {

@@ -127,3 +127,23 @@ pub async fn fill_section(
     }
     Ok(())
 }
+
+/// `GET path` with a bearer token through `router` in process: status, headers, body.
+pub async fn bearer_get(
+    router: &axum::Router,
+    path: &str,
+    token: &str,
+) -> (u16, axum::http::HeaderMap, bytes::Bytes) {
+    use http_body_util::BodyExt;
+    use tower::ServiceExt;
+    let req = axum::http::Request::builder()
+        .uri(path)
+        .header("authorization", format!("Bearer {token}"))
+        .body(axum::body::Body::empty())
+        .expect("request");
+    let resp = router.clone().oneshot(req).await.expect("router answers");
+    let status = resp.status().as_u16();
+    let headers = resp.headers().clone();
+    let body = resp.into_body().collect().await.expect("body").to_bytes();
+    (status, headers, body)
+}

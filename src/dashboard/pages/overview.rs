@@ -453,13 +453,7 @@ fn forecast_density_chart(f: &Forecast) -> Markup {
     .legend(LegendPos::TopRight);
     for (i, s) in f.speeds.iter().enumerate() {
         if let Some(d) = &s.density {
-            dens = dens.series(Series {
-                name: format!("{:.0} km/h", s.speed_kmh),
-                colour: colour(i).into(),
-                mark: Mark::Line,
-                points: d.x.iter().copied().zip(d.pdf.iter().copied()).collect(),
-                links: vec![],
-            });
+            dens = dens.series(Series::speed_density(i, s.speed_kmh, &d.x, &d.pdf));
         }
     }
     figure(

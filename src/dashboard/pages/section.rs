@@ -2,7 +2,9 @@
 //! and the maintenance list.
 
 use super::{bad_query, nav, param, pooled_gamma_text, statistics_of, DirChoice, Pairs};
+use crate::app::maintenance::WeldListQuery;
 use crate::app::statistics::{PopulationSamples, StatisticsAnswer};
+use crate::app::validate::encode_cursor;
 use crate::app::AppError;
 use crate::app::AppState;
 use crate::dashboard::layout::{
@@ -15,7 +17,7 @@ use crate::stats::{DirectionStats, PopulationStatistics, QuantityStats};
 use crate::store;
 use crate::store::sections::Section;
 use crate::store::views as queries;
-use crate::store::welds::{WeldQuery, WeldRow, WeldSort};
+use crate::store::welds::WeldRow;
 use axum::extract::{OriginalUri, Path, State};
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;
@@ -104,20 +106,18 @@ async fn load(
     drawn.sort_unstable();
     drawn.dedup();
     let weld_ids = weld_ids_of(state, &section_id, &drawn).await?;
-    let list = store::welds::list(
-        db,
-        &WeldQuery {
-            section_id: section_id.clone(),
-            speed_kmh: sec.line_speed_kmh,
-            sort: (WeldSort::MaxAbsForce, true),
-            qi_gt: None,
-            force_gt_kn: None,
-            contact_loss: None,
-            limit: LIST_PAGE,
-            offset: page_no * LIST_PAGE,
+    // The maintenance list of the API, worst first at the line speed.
+    let list = crate::app::maintenance::list(
+        state,
+        &section_id,
+        WeldListQuery {
+            limit: Some(LIST_PAGE),
+            cursor: (page_no > 0).then(|| encode_cursor(page_no * LIST_PAGE)),
+            ..WeldListQuery::default()
         },
     )
-    .await?;
+    .await?
+    .items;
     Ok(SectionData {
         signed_in,
         section_id,
@@ -584,13 +584,7 @@ fn force_density_chart(st: &PopulationStatistics, dir: DirChoice) -> Markup {
     .legend(LegendPos::TopRight);
     for (i, s) in st.speeds.iter().enumerate() {
         if let Some(d) = dir.pick(&s.directions).force.density.as_ref() {
-            chart = chart.series(Series {
-                name: format!("{:.0} km/h", s.speed_kmh),
-                colour: colour(i).into(),
-                mark: Mark::Line,
-                points: d.x.iter().copied().zip(d.pdf.iter().copied()).collect(),
-                links: vec![],
-            });
+            chart = chart.series(Series::speed_density(i, s.speed_kmh, &d.x, &d.pdf));
         }
     }
     figure(
