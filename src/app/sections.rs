@@ -16,20 +16,29 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrackOverrides {
-    bending_stiffness_n_m2: Option<f64>,
+    /// Rail bending stiffness EI (N·m²).
+    pub bending_stiffness_n_m2: Option<f64>,
+    /// Rail mass per metre (kg/m).
     pub rail_mass_kg_per_m: Option<f64>,
-    support_stiffness_n_per_m2: Option<f64>,
+    /// Support stiffness per metre of rail (N/m²).
+    pub support_stiffness_n_per_m2: Option<f64>,
 }
 
 /// Overrides of single vehicle parameters (SI, unit in the name).
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleOverrides {
+    /// Static wheel load Q (N).
     pub wheel_load_n: Option<f64>,
+    /// Wheel radius (m).
     pub wheel_radius_m: Option<f64>,
+    /// Railhead radius (m).
     pub railhead_radius_m: Option<f64>,
+    /// Unsprung wheel mass (kg).
     pub wheel_mass_kg: Option<f64>,
+    /// Primary suspension stiffness (N/m).
     pub primary_stiffness_n_per_m: Option<f64>,
+    /// Linearised Hertz stiffness k_H (N/m); absent = from Eq. 36.
     pub hertz_stiffness_n_per_m: Option<f64>,
 }
 
@@ -70,13 +79,19 @@ fn apply_vehicle(p: &mut VehicleParams, o: &VehicleOverrides) {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SectionCreate {
+    /// Section id.
     pub section_id: String,
+    /// Name.
     pub name: String,
+    /// Line speed (km/h).
     pub line_speed_kmh: f64,
+    /// Rail preset (54E1, 60E1); default 54E1.
     #[serde(default)]
     pub rail: Option<String>,
+    /// Track parameters overriding the preset's.
     #[serde(default)]
     pub track: Option<TrackOverrides>,
+    /// Vehicle parameters overriding Table 1's.
     #[serde(default)]
     pub vehicle: Option<VehicleOverrides>,
 }
@@ -85,14 +100,19 @@ pub struct SectionCreate {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SectionPatch {
+    /// New name.
     #[serde(default)]
     pub name: Option<String>,
+    /// New line speed (km/h).
     #[serde(default)]
     pub line_speed_kmh: Option<f64>,
+    /// New rail preset (resets the track to it; `track` applies on top).
     #[serde(default)]
     pub rail: Option<String>,
+    /// Track parameters to change.
     #[serde(default)]
     pub track: Option<TrackOverrides>,
+    /// Vehicle parameters to change.
     #[serde(default)]
     pub vehicle: Option<VehicleOverrides>,
 }
@@ -100,17 +120,22 @@ pub struct SectionPatch {
 /// A section with its stored counts.
 #[derive(Debug, Serialize)]
 pub struct SectionDetail {
+    /// The section.
     #[serde(flatten)]
     pub section: Section,
+    /// Stored measurements.
     pub measurement_count: i64,
+    /// Distinct welds.
     pub weld_count: i64,
 }
 
 /// A changed section and the re-computation it queued, if any.
 #[derive(Debug, Serialize)]
 pub struct SectionPatched {
+    /// The section.
     #[serde(flatten)]
     pub section: Section,
+    /// The job recomputing every measurement, when the change needs one.
     pub recompute_job_id: Option<String>,
 }
 
