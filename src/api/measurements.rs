@@ -2,9 +2,9 @@
 //! [`crate::app::ingest`]), read with results, and time histories for plotting
 //! ([`crate::app::history`]).
 
-use super::validate::{check_range, clip};
+use super::validate::clip;
 use super::{ApiPath, ApiQuery, AppError, AppState, RequireIngest, RequireRead};
-use crate::analysis::{SpeedResult, MAX_SPEED_KMH, MIN_SPEED_KMH};
+use crate::analysis::SpeedResult;
 use crate::app::ingest::{self, IngestAccepted, UploadFormat, UploadMeta};
 use crate::model::Direction;
 use crate::store::measurements::{self, MeasurementMeta};
@@ -152,8 +152,6 @@ pub async fn history(
     let speed_kmh = q
         .speed_kmh
         .ok_or_else(|| AppError::invalid_field("speed_kmh", "required"))?;
-    check_range(speed_kmh, MIN_SPEED_KMH, MAX_SPEED_KMH)
-        .map_err(|e| AppError::invalid_field("speed_kmh", e))?;
     let direction = match q.direction.as_deref() {
         None => Direction::Forward,
         Some(d) => parse_direction(d).ok_or_else(|| {

@@ -140,14 +140,6 @@ pub fn clear_statistics_cache(state: &AppState) {
     state.statistics_cache.clear();
 }
 
-/// Computes (uncached) the statistics of the filtered population.
-pub async fn compute_statistics(
-    state: &AppState,
-    filter: &PopulationFilter,
-) -> Result<StatisticsResponse, AppError> {
-    Ok(app_statistics::compute(state, filter).await?.response)
-}
-
 /// The cached statistics of `filter` as JSON, with the cache header.
 async fn answer(state: &AppState, filter: PopulationFilter) -> Result<Response, AppError> {
     let (a, outcome) = app_statistics::statistics(state, filter).await?;

@@ -2,6 +2,7 @@
 //! wheel, rail, excitation) with its raw and smoothed geometry — what the API's history
 //! endpoint serialises and the dashboard's weld page plots.
 
+use super::validate::check_range;
 use super::{clip, AppError, AppState};
 use crate::analysis::{History, MAX_SPEED_KMH, MIN_SPEED_KMH};
 use crate::geometry::{self, Profile};
@@ -47,18 +48,8 @@ pub async fn history(
     direction: Direction,
     points: usize,
 ) -> Result<WeldHistory, AppError> {
-    if !speed_kmh.is_finite() {
-        return Err(AppError::invalid_field(
-            "speed_kmh",
-            format!("{speed_kmh} is not a finite number"),
-        ));
-    }
-    if !(MIN_SPEED_KMH..=MAX_SPEED_KMH).contains(&speed_kmh) {
-        return Err(AppError::invalid_field(
-            "speed_kmh",
-            format!("{speed_kmh} is outside {MIN_SPEED_KMH}–{MAX_SPEED_KMH}"),
-        ));
-    }
+    check_range(speed_kmh, MIN_SPEED_KMH, MAX_SPEED_KMH)
+        .map_err(|e| AppError::invalid_field("speed_kmh", e))?;
     if !(2..=MAX_HISTORY_POINTS).contains(&points) {
         return Err(AppError::invalid_field(
             "points",
