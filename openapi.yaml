@@ -21,6 +21,18 @@ info:
     revoking that token), never a token, and a session id is not accepted as a bearer token.
     With the service's `--public-read` flag, read endpoints need no token.
 
+    Contact law (issue 11): every result says which law produced its numbers, `contact_model`
+    `linear` (the paper's spring linearised at the static load, Eq. 36) or `hertz` (the nonlinear
+    Hertz law P = C_H·δ^{3/2}, which lets the wheel leave the rail: the dynamic force is exactly
+    −Q while contact is lost), and `contact_loss_ms`, the time without contact (with `hertz` the
+    time the contact force is zero; with `linear` the time the linear force is below −Q, where that
+    law is not physical). A section computes with its own `contact_model` (`linear`, `hertz` or
+    `auto`), or with the service's default when it has none (null): `weldforce serve --contact
+    linear|hertz|auto` (environment `WELDFORCE_CONTACT`, default `auto`). `auto` computes the
+    linear result and recomputes with `hertz` where it leaves its validity (DAF > 2 or a dynamic
+    force below −Q). The contact law is part of the model fingerprint: changing a section's
+    `contact_model` or the service's default makes the results concerned stale and recomputes them.
+
     Every operation may answer 503 with `Retry-After` (problem+json) when the service is at its
     connection cap (`/healthz` and `/readyz` keep answering normally), and uploads also when the
     cap on uploads in flight is reached.
@@ -166,10 +178,12 @@ paths:
       summary: Change a section (admin). A change of parameters or line speed re-queues its welds.
       description: |
         Every field is optional. A new `rail` resets the track parameters to that preset; `track`
-        overrides in the same body apply on top. When the model parameters or the line speed change,
-        one `recompute` job is queued for every stored measurement of the section. From a change of
-        the model parameters until that job has written a measurement's new results, its results are
-        marked `stale: true` (Measurement, WeldRow, ExportRow) and counted (`stale_measurements`).
+        overrides in the same body apply on top. `contact_model` absent leaves the contact law as it
+        is, null returns the section to the service's default. When the model parameters, the contact
+        law or the line speed change, one `recompute` job is queued for every stored measurement of
+        the section. From a change of the model parameters or the contact law until that job has
+        written a measurement's new results, its results are marked `stale: true` (Measurement,
+        WeldRow, ExportRow) and counted (`stale_measurements`).
       operationId: patchSection
       requestBody:
         required: true
@@ -774,7 +788,8 @@ components:
       required: [section_id, rail, line_speed_kmh, weld_id, measurement_id, measured_at, measurement_count,
         position_km, rail_side, max_abs_inclination_mrad, max_abs_inclination_25mm_mrad, computed_at, speed_kmh,
         is_line_speed, qi, max_abs_force_kn, max_force_kn, min_force_kn, daf, contact_loss, outside_linear_range,
-        forward_max_abs_force_kn, forward_position_of_max_mm, reverse_max_abs_force_kn, reverse_position_of_max_mm, stale]
+        forward_max_abs_force_kn, forward_position_of_max_mm, reverse_max_abs_force_kn, reverse_position_of_max_mm,
+        contact_model, contact_loss_ms, stale]
       properties:
         section_id: {type: string}
         rail: {type: string}
@@ -801,6 +816,8 @@ components:
         forward_position_of_max_mm: {type: [number, 'null']}
         reverse_max_abs_force_kn: {type: [number, 'null']}
         reverse_position_of_max_mm: {type: [number, 'null']}
+        contact_model: {type: [string, 'null'], enum: [linear, hertz, null], description: 'The contact law that produced max_abs_force_kn (the direction with the larger force; ties go to hertz). Null while not computed.'}
+        contact_loss_ms: {type: [number, 'null'], minimum: 0, description: 'The longer time without contact of the two directions (ms); see SpeedResult.contact_loss_ms. Null while not computed.'}
         stale: {type: boolean, description: 'The results were computed by an older model than the section''s current one and are being recomputed (false while not computed). The last CSV column.'}
     Id:
       type: string
@@ -1168,11 +1185,13 @@ components:
       description: Statistics of a weld population (latest measurement per weld).
       type: object
       additionalProperties: false
-      required: [scope, pending_measurements, stale_measurements, welds, welds_with_results, inclination, speeds, pooled_gamma, mean_force_vs_speed]
+      required: [scope, pending_measurements, stale_measurements, nonlinear_welds, nonlinear_welds_any_speed, welds, welds_with_results, inclination, speeds, pooled_gamma, mean_force_vs_speed]
       properties:
         scope: {type: object, additionalProperties: false, required: [section_ids, measured_from, measured_to], properties: {section_ids: {type: [array, 'null'], items: {type: string}}, measured_from: {type: [string, 'null']}, measured_to: {type: [string, 'null']}}}
         pending_measurements: {type: integer, minimum: 0}
         stale_measurements: {type: integer, minimum: 0, description: 'Latest measurements of the population whose results were computed by an older model than their section''s current one and are being recomputed. They are included in every figure (their forces are the best known until then) and counted here, so that two models are never mixed silently.'}
+        nonlinear_welds: {type: integer, minimum: 0, description: 'Welds of the population whose latest measurement has a result at its line speed (either direction) made with the nonlinear Hertz contact (contact_model hertz): under auto, where the linear model left its validity; every computed weld of a section set to hertz. Their forces in every figure are the Hertz ones.'}
+        nonlinear_welds_any_speed: {type: integer, minimum: 0, description: 'Welds whose latest measurement has a result at any speed made with the nonlinear Hertz contact.'}
         welds: {type: integer, minimum: 0}
         welds_with_results: {type: integer, minimum: 0}
         inclination: {$ref: '#/components/schemas/StatQuantityMrad'}
@@ -1322,6 +1341,7 @@ components:
         rail: {type: string, enum: ["54E1", "60E1"], default: "54E1"}
         track: {$ref: '#/components/schemas/TrackOverrides'}
         vehicle: {$ref: '#/components/schemas/VehicleOverrides'}
+        contact_model: {$ref: '#/components/schemas/ContactChoice'}
     SectionPatch:
       type: object
       additionalProperties: false
@@ -1331,10 +1351,26 @@ components:
         rail: {type: string, enum: ["54E1", "60E1"]}
         track: {$ref: '#/components/schemas/TrackOverrides'}
         vehicle: {$ref: '#/components/schemas/VehicleOverrides'}
+        contact_model:
+          allOf: [{$ref: '#/components/schemas/ContactChoice'}]
+          description: Absent leaves the contact law unchanged; null returns to the service's default. A change of the law the section computes with requeues its measurements; naming the default it already follows stores the choice and queues nothing.
+    ContactChoice:
+      type: [string, 'null']
+      enum: [linear, hertz, auto, null]
+      description: >-
+        The section's contact law: `linear` (the paper's linearised spring, Eq. 36), `hertz` (the
+        nonlinear Hertz law with loss of contact) or `auto` (linear, recomputed with hertz where the
+        linear result leaves its validity: DAF > 2 or a dynamic force below −Q). Null or absent: the
+        service's default (`serve --contact`, default auto). Any other value is a 422 naming the
+        field `contact_model`.
+    ContactModel:
+      type: string
+      enum: [linear, hertz]
+      description: The contact law that produced a result's numbers.
     Section:
       type: object
       additionalProperties: false
-      required: [section_id, name, line_speed_kmh, rail, vehicle, track, created_at, updated_at]
+      required: [section_id, name, line_speed_kmh, rail, vehicle, track, contact_model, created_at, updated_at]
       properties:
         section_id: {$ref: '#/components/schemas/Id'}
         name: {type: string}
@@ -1342,12 +1378,13 @@ components:
         rail: {type: string}
         vehicle: {$ref: '#/components/schemas/VehicleParams'}
         track: {$ref: '#/components/schemas/TrackParams'}
+        contact_model: {$ref: '#/components/schemas/ContactChoice'}
         created_at: {$ref: '#/components/schemas/Timestamp'}
         updated_at: {$ref: '#/components/schemas/Timestamp'}
     SectionDetail:
       type: object
       additionalProperties: false
-      required: [section_id, name, line_speed_kmh, rail, vehicle, track, created_at, updated_at, measurement_count, weld_count]
+      required: [section_id, name, line_speed_kmh, rail, vehicle, track, contact_model, created_at, updated_at, measurement_count, weld_count]
       properties:
         section_id: {$ref: '#/components/schemas/Id'}
         name: {type: string}
@@ -1355,6 +1392,7 @@ components:
         rail: {type: string}
         vehicle: {$ref: '#/components/schemas/VehicleParams'}
         track: {$ref: '#/components/schemas/TrackParams'}
+        contact_model: {$ref: '#/components/schemas/ContactChoice'}
         created_at: {$ref: '#/components/schemas/Timestamp'}
         updated_at: {$ref: '#/components/schemas/Timestamp'}
         measurement_count: {type: integer, minimum: 0}
@@ -1362,7 +1400,7 @@ components:
     SectionPatched:
       type: object
       additionalProperties: false
-      required: [section_id, name, line_speed_kmh, rail, vehicle, track, created_at, updated_at, recompute_job_id]
+      required: [section_id, name, line_speed_kmh, rail, vehicle, track, contact_model, created_at, updated_at, recompute_job_id]
       properties:
         section_id: {$ref: '#/components/schemas/Id'}
         name: {type: string}
@@ -1370,6 +1408,7 @@ components:
         rail: {type: string}
         vehicle: {$ref: '#/components/schemas/VehicleParams'}
         track: {$ref: '#/components/schemas/TrackParams'}
+        contact_model: {$ref: '#/components/schemas/ContactChoice'}
         created_at: {$ref: '#/components/schemas/Timestamp'}
         updated_at: {$ref: '#/components/schemas/Timestamp'}
         recompute_job_id: {type: [string, 'null']}
@@ -1425,7 +1464,7 @@ components:
     SpeedResult:
       type: object
       additionalProperties: false
-      required: [speed_kmh, direction, max_force_kn, min_force_kn, max_abs_force_kn, time_of_max_ms, position_of_max_mm, daf, contact_loss, outside_linear_range, qi]
+      required: [speed_kmh, direction, max_force_kn, min_force_kn, max_abs_force_kn, time_of_max_ms, position_of_max_mm, daf, contact_loss, contact_model, contact_loss_ms, outside_linear_range, qi]
       properties:
         speed_kmh: {type: number}
         direction: {type: string, enum: [forward, reverse]}
@@ -1435,8 +1474,10 @@ components:
         time_of_max_ms: {type: number}
         position_of_max_mm: {type: number}
         daf: {type: number}
-        contact_loss: {type: boolean}
-        outside_linear_range: {type: boolean}
+        contact_loss: {type: boolean, description: 'The wheel leaves the rail: with hertz a time without contact (contact_loss_ms > 0), with linear a minimum force below −Q (where that law no longer holds).'}
+        contact_model: {$ref: '#/components/schemas/ContactModel'}
+        contact_loss_ms: {type: number, minimum: 0, description: 'Time without contact (ms): with hertz the time the contact force is zero (min_force_kn is then exactly −Q); with linear the time the linear force is below −Q.'}
+        outside_linear_range: {type: boolean, description: 'DAF above 2, outside the range where the linearised spring is reliable (Eq. 37).'}
         qi: {type: number, minimum: 0}
     Measurement:
       type: object
@@ -1505,11 +1546,14 @@ components:
     History:
       type: object
       additionalProperties: false
-      required: [measurement_id, speed_kmh, direction, t_ms, force_kn, wheel_mm, rail_mm, excitation_mm, geometry]
+      required: [measurement_id, speed_kmh, direction, contact_model, t_ms, force_kn, wheel_mm, rail_mm, excitation_mm, geometry]
       properties:
         measurement_id: {type: string}
         speed_kmh: {type: number}
         direction: {type: string, enum: [forward, reverse]}
+        contact_model:
+          allOf: [{$ref: '#/components/schemas/ContactModel'}]
+          description: The contact law of these histories, chosen as for the stored result at this speed and direction under the section's contact law (under auto, hertz where the linear result is not valid).
         t_ms: {type: array, items: {type: number}}
         force_kn: {type: array, items: {type: number}}
         wheel_mm: {type: array, items: {type: number}}
@@ -1556,7 +1600,7 @@ components:
     WeldRow:
       type: object
       additionalProperties: false
-      required: [weld_id, measurement_id, measured_at, position_km, rail_side, measurement_count, max_abs_inclination_25mm_mrad, max_abs_force_kn, daf, qi, contact_loss, computed_at, warnings_count, stale]
+      required: [weld_id, measurement_id, measured_at, position_km, rail_side, measurement_count, max_abs_inclination_25mm_mrad, max_abs_force_kn, daf, qi, contact_loss, contact_model, contact_loss_ms, computed_at, warnings_count, stale]
       properties:
         weld_id: {type: string}
         measurement_id: {type: string}
@@ -1569,6 +1613,8 @@ components:
         daf: {type: [number, 'null']}
         qi: {type: [number, 'null']}
         contact_loss: {type: [boolean, 'null']}
+        contact_model: {type: [string, 'null'], enum: [linear, hertz, null], description: 'The contact law that produced max_abs_force_kn (the result of the direction with the larger force at the speed; ties go to hertz). Null until computed.'}
+        contact_loss_ms: {type: [number, 'null'], minimum: 0, description: 'The longer time without contact of the two directions at the speed (ms); see SpeedResult.contact_loss_ms. Null until computed.'}
         computed_at: {type: [string, 'null']}
         warnings_count: {type: [integer, 'null'], minimum: 0, description: 'Data-quality warnings of the latest measurement (GET /api/v1/measurements/{id} lists them); null while not checked.'}
         stale: {type: boolean, description: 'The results of the latest measurement were computed by an older model than the section''s current one and are being recomputed (see Measurement.stale); false while not computed.'}

@@ -9,7 +9,8 @@
 //!   (p50, p90, p99, max of the uploads while the workers compute; goal p99 ≤ 250 ms).
 //!
 //! `cargo bench --bench service -- [--n 100000] [--batch 1000] [--connections 2]
-//!  [--e2e-connections 1] [--phase both|ingest|e2e] [--server PATH] [--track-preset NAME]`
+//!  [--e2e-connections 1] [--phase both|ingest|e2e] [--server PATH] [--track-preset NAME]
+//!  [--contact linear|hertz|auto]`
 //!
 //! `--server PATH` measures the end-to-end phase against a `weldforce` binary (`PATH serve`
 //! in a child process on a fresh database, token from `PATH token create`) instead of the
@@ -40,6 +41,8 @@ struct Args {
     server: Option<PathBuf>,
     /// Support model of the bench section (`--track-preset`, default the paper's).
     track_preset: String,
+    /// Contact law of the bench section (`--contact`; default: the service's, `auto`).
+    contact: Option<String>,
 }
 
 fn args() -> Args {
@@ -51,6 +54,7 @@ fn args() -> Args {
         phase: "both".into(),
         server: None,
         track_preset: "paper".into(),
+        contact: None,
     };
     let v: Vec<String> = std::env::args().collect();
     let mut i = 1;
@@ -64,6 +68,7 @@ fn args() -> Args {
             "--phase" => a.phase = next.clone(),
             "--server" => a.server = Some(PathBuf::from(&next)),
             "--track-preset" => a.track_preset = next.clone(),
+            "--contact" => a.contact = Some(next.clone()),
             _ => {
                 i += 1;
                 continue;
@@ -105,10 +110,13 @@ fn cores() -> usize {
         .unwrap_or(2)
 }
 
-async fn create_section(addr: SocketAddr, auth: &str, preset: &str) {
-    let body = json!({
+async fn create_section(addr: SocketAddr, auth: &str, preset: &str, contact: Option<&str>) {
+    let mut body = json!({
         "section_id": "B", "name": "bench", "line_speed_kmh": 100, "track": {"preset": preset}
     });
+    if let Some(c) = contact {
+        body["contact_model"] = json!(c);
+    }
     let r = common::http(
         addr,
         "POST",
@@ -124,7 +132,12 @@ async fn create_section(addr: SocketAddr, auth: &str, preset: &str) {
     assert_eq!(r.status, 201, "{}", String::from_utf8_lossy(&r.body));
 }
 
-async fn start(dir: &Path, name: &str, preset: &str) -> (AppState, SocketAddr, String) {
+async fn start(
+    dir: &Path,
+    name: &str,
+    preset: &str,
+    contact: Option<&str>,
+) -> (AppState, SocketAddr, String) {
     let state = api::test_state_with(&dir.join(name), |c| c.workers = cores())
         .await
         .unwrap();
@@ -134,7 +147,7 @@ async fn start(dir: &Path, name: &str, preset: &str) -> (AppState, SocketAddr, S
     let app = weldforce::web::router(state.clone());
     tokio::spawn(async move { axum::serve(listener, app).await });
     let auth = format!("Bearer {admin}");
-    create_section(addr, &auth, preset).await;
+    create_section(addr, &auth, preset, contact).await;
     (state, addr, auth)
 }
 
@@ -150,7 +163,12 @@ impl Drop for Child {
 
 /// Starts `bin serve` on a fresh database `db` with a free port; returns the child, the
 /// address and the `Bearer` header value.
-async fn start_external(bin: &Path, db: &Path, preset: &str) -> (Child, SocketAddr, String) {
+async fn start_external(
+    bin: &Path,
+    db: &Path,
+    preset: &str,
+    contact: Option<&str>,
+) -> (Child, SocketAddr, String) {
     let out = std::process::Command::new(bin)
         .args(["token", "create", "--scope", "admin", "--database"])
         .arg(db)
@@ -185,7 +203,7 @@ async fn start_external(bin: &Path, db: &Path, preset: &str) -> (Child, SocketAd
         assert!(t0.elapsed() < Duration::from_secs(30), "server not ready");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    create_section(addr, &auth, preset).await;
+    create_section(addr, &auth, preset, contact).await;
     (child, addr, auth)
 }
 
@@ -294,10 +312,17 @@ async fn main() {
         "payload_mb": mb,
         "generate_s": gen_s,
         "track_preset": a.track_preset,
+        "contact": a.contact.as_deref().unwrap_or("default"),
         "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
     });
     if a.server.is_none() && (a.phase == "both" || a.phase == "ingest") {
-        let (state, addr, auth) = start(dir.path(), "ingest.db", &a.track_preset).await;
+        let (state, addr, auth) = start(
+            dir.path(),
+            "ingest.db",
+            &a.track_preset,
+            a.contact.as_deref(),
+        )
+        .await;
         let (secs, lat) = upload_all(addr, &auth, bodies.clone(), a.connections).await;
         assert_eq!(
             count(&state.db, "SELECT COUNT(*) FROM measurements").await,
@@ -316,12 +341,14 @@ async fn main() {
         // In process: the state, its workers and the server; or a child process.
         let (inproc, child, addr, auth) = match &a.server {
             None => {
-                let (state, addr, auth) = start(dir.path(), "e2e.db", &a.track_preset).await;
+                let (state, addr, auth) =
+                    start(dir.path(), "e2e.db", &a.track_preset, a.contact.as_deref()).await;
                 let workers = weldforce::jobs::start_workers(&state);
                 (Some((state, workers)), None, addr, auth)
             }
             Some(bin) => {
-                let (child, addr, auth) = start_external(bin, &db_path, &a.track_preset).await;
+                let (child, addr, auth) =
+                    start_external(bin, &db_path, &a.track_preset, a.contact.as_deref()).await;
                 (None, Some(child), addr, auth)
             }
         };

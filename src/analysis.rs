@@ -6,7 +6,7 @@
 
 use crate::geometry::{self, GeometryError, Profile, QiTable};
 use crate::model::ModelParams;
-use crate::model::{Direction, Engine, ModelError};
+use crate::model::{ContactChoice, ContactModel, Direction, Engine, ForceSummary, ModelError};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
@@ -33,8 +33,9 @@ pub enum AnalysisError {
 /// smoothing or the geometry rules that moves a result, so that stored results made by the
 /// old rules are recognised as stale ([`model_fingerprint`]).
 /// 1: the paper's engine (issues 1–9). 2: record ends never filtered with a shrunk window,
-/// damped support models (issue 10).
-pub const MODEL_VERSION: u32 = 2;
+/// damped support models (issue 10). 3: nonlinear Hertz contact where the linear spring leaves
+/// its validity (`auto`, issue 11); linear results also report their time below −Q.
+pub const MODEL_VERSION: u32 = 3;
 
 /// The fingerprint of the model that makes a result: [`MODEL_VERSION`], every model parameter
 /// (vehicle, track, support model) and the geometry processing (smoothing, QI table), as 16 hex
@@ -59,6 +60,9 @@ pub struct AnalysisConfig {
     pub smoothing_points: usize,
     /// Admissible 25 mm inclination against speed, for the QI.
     pub qi_table: QiTable,
+    /// Contact law: linear, hertz, or auto (linear, Hertz where the linear result is invalid).
+    #[serde(default)]
+    pub contact: ContactChoice,
 }
 
 impl Default for AnalysisConfig {
@@ -66,6 +70,7 @@ impl Default for AnalysisConfig {
         Self {
             smoothing_points: 5,
             qi_table: QiTable::default(),
+            contact: ContactChoice::Auto,
         }
     }
 }
@@ -90,8 +95,16 @@ pub struct SpeedResult {
     pub position_of_max_mm: f64,
     /// Dynamic amplification (Q + max F) / Q.
     pub daf: f64,
-    /// min F < −Q: the wheel would lift off; the linear model no longer holds there.
+    /// The wheel leaves the rail: with the linear law min F < −Q (where that law no longer
+    /// holds), with the Hertz law a time without contact.
     pub contact_loss: bool,
+    /// The contact law that produced these numbers: `linear` or `hertz`.
+    #[serde(default)]
+    pub contact_model: ContactModel,
+    /// Time without contact (ms): with `hertz` the time P = 0 (the force is −Q exactly then);
+    /// with `linear` the time F < −Q, where the linear wheel would have left the rail.
+    #[serde(default)]
+    pub contact_loss_ms: f64,
     /// DAF > 2: outside the range where the linearised Hertz spring is reliable (Eq. 37).
     pub outside_linear_range: bool,
     /// Quality index at this speed, θ_max,25mm / θ_adm(V).
@@ -133,6 +146,9 @@ pub struct History {
     /// Excitation z(t) seen by the contact spring (mm): the smoothed signal relative to its first
     /// sample in running direction.
     pub excitation_mm: Vec<f64>,
+    /// The contact law of these histories: the one [`Engine::analyze`] chooses for this speed
+    /// and direction under the configuration's contact choice.
+    pub contact_model: ContactModel,
 }
 
 fn check_speed(speed_kmh: f64) -> Result<f64, AnalysisError> {
@@ -173,29 +189,27 @@ impl Engine {
         let summaries = self.force_summaries(&[&forward, &reverse], dx_m, &speeds_mps)?;
         let mut results = Vec::with_capacity(2 * speeds_kmh.len());
         for ((&speed_kmh, &v), pair) in speeds_kmh.iter().zip(&speeds_mps).zip(&summaries) {
-            for (direction, s) in [(Direction::Forward, pair[0]), (Direction::Reverse, pair[1])] {
-                let travelled_mm = v * s.time_of_max_abs_s * 1e3;
-                // Time zero is the first smoothed sample in running direction.
-                let position_of_max_mm = match direction {
-                    Direction::Forward => smoothed.x0_mm + travelled_mm,
-                    Direction::Reverse => smoothed.last_x_mm() - travelled_mm,
+            for (direction, linear, z) in [
+                (Direction::Forward, pair[0], &forward),
+                (Direction::Reverse, pair[1], &reverse),
+            ] {
+                let model = config.contact.model_for(linear.max_n, linear.min_n, q_n);
+                let s = match model {
+                    ContactModel::Linear => linear,
+                    ContactModel::Hertz => self.hertz_summary(z, dx_m, v)?,
                 };
-                let daf = (q_n + s.max_n) / q_n;
-                results.push(SpeedResult {
+                results.push(speed_result(
+                    &s,
+                    model,
+                    q_n,
                     speed_kmh,
+                    v,
                     direction,
-                    max_force_kn: s.max_n * 1e-3,
-                    min_force_kn: s.min_n * 1e-3,
-                    max_abs_force_kn: s.max_n.abs().max(s.min_n.abs()) * 1e-3,
-                    time_of_max_ms: s.time_of_max_abs_s * 1e3,
-                    position_of_max_mm,
-                    daf,
-                    contact_loss: s.min_n < -q_n,
-                    outside_linear_range: daf > 2.0,
-                    qi: config
+                    &smoothed,
+                    config
                         .qi_table
                         .qi(metrics.max_abs_inclination_25mm_mrad, speed_kmh),
-                });
+                ));
             }
         }
         Ok(WeldAnalysis {
@@ -221,7 +235,17 @@ impl Engine {
         let smoothed = geometry::smoothed(profile, config.smoothing_points)?;
         let v = check_speed(speed_kmh)?;
         let z = excitation_m(&smoothed.z_mm, direction);
-        let h = self.time_history(&z, smoothed.dx_mm * 1e-3, v, points.max(2))?;
+        let dx_m = smoothed.dx_mm * 1e-3;
+        let model = match config.contact {
+            ContactChoice::Auto => {
+                let s = self.force_summary(&z, dx_m, v)?;
+                config
+                    .contact
+                    .model_for(s.max_n, s.min_n, self.params().vehicle.wheel_load_n)
+            }
+            c => c.model_for(0.0, 0.0, 1.0),
+        };
+        let h = self.time_history_with(&z, dx_m, v, points.max(2), model)?;
         Ok(History {
             speed_kmh,
             direction,
@@ -230,7 +254,47 @@ impl Engine {
             wheel_mm: h.wheel_m.iter().map(|u| u * 1e3).collect(),
             rail_mm: h.rail_m.iter().map(|w| w * 1e3).collect(),
             excitation_mm: h.excitation_m.iter().map(|z| z * 1e3).collect(),
+            contact_model: model,
         })
+    }
+}
+
+/// One result in edge units from a force summary (SI) made by `model`.
+#[allow(clippy::too_many_arguments)]
+fn speed_result(
+    s: &ForceSummary,
+    model: ContactModel,
+    q_n: f64,
+    speed_kmh: f64,
+    v: f64,
+    direction: Direction,
+    smoothed: &geometry::Smoothed,
+    qi: f64,
+) -> SpeedResult {
+    let travelled_mm = v * s.time_of_max_abs_s * 1e3;
+    // Time zero is the first smoothed sample in running direction.
+    let position_of_max_mm = match direction {
+        Direction::Forward => smoothed.x0_mm + travelled_mm,
+        Direction::Reverse => smoothed.last_x_mm() - travelled_mm,
+    };
+    let daf = (q_n + s.max_n) / q_n;
+    SpeedResult {
+        speed_kmh,
+        direction,
+        max_force_kn: s.max_n * 1e-3,
+        min_force_kn: s.min_n * 1e-3,
+        max_abs_force_kn: s.max_n.abs().max(s.min_n.abs()) * 1e-3,
+        time_of_max_ms: s.time_of_max_abs_s * 1e3,
+        position_of_max_mm,
+        daf,
+        contact_loss: match model {
+            ContactModel::Linear => s.min_n < -q_n,
+            ContactModel::Hertz => s.contact_loss_s > 0.0,
+        },
+        contact_model: model,
+        contact_loss_ms: s.contact_loss_s * 1e3,
+        outside_linear_range: daf > 2.0,
+        qi,
     }
 }
 

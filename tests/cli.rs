@@ -266,3 +266,113 @@ fn bench_prints_one_json_line() {
     assert!(v["evaluations_per_second"].as_f64().unwrap() > 0.0);
     assert_eq!(v["evaluations"].as_u64().unwrap() % 10, 0);
 }
+
+/// A deep narrow dip (1 mm over ±30 mm, 1 m at 5 mm): the wheel leaves the rail at 300 km/h.
+fn deep_dip_csv(dir: &Path) -> PathBuf {
+    let mut s = String::from("x_mm,z_mm\n");
+    for i in 0..201 {
+        let x = i as f64 * 5.0;
+        let depth_mm = 1.0;
+        let z = -depth_mm * (-((x - 500.0) / 30.0f64).powi(2)).exp();
+        s.push_str(&format!("{x},{z:.6}\n"));
+    }
+    let p = dir.join("dip.csv");
+    std::fs::write(&p, s).unwrap();
+    p
+}
+
+fn results_with(input: &Path, speeds: &str, contact: &str) -> Vec<serde_json::Value> {
+    let out = weldforce(&[
+        "compute",
+        "--input",
+        input.to_str().unwrap(),
+        "--speeds-kmh",
+        speeds,
+        "--contact",
+        contact,
+        "--format",
+        "json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    v["results"].as_array().unwrap().clone()
+}
+
+#[test]
+fn contact_models_linear_hertz_and_auto() {
+    let dir = tempfile::tempdir().unwrap();
+    let dip = deep_dip_csv(dir.path());
+    let num = |r: &serde_json::Value, f: &str| r[f].as_f64().unwrap();
+    // The paper's linear spring: the force goes below −Q and that time is reported.
+    for r in results_with(&dip, "300", "linear") {
+        assert_eq!(r["contact_model"], "linear");
+        assert!(num(&r, "min_force_kn") < -112.5, "{r}");
+        assert!(num(&r, "contact_loss_ms") > 0.0 && r["contact_loss"] == true);
+    }
+    // Hertz, and auto (which finds the linear result invalid): −Q exactly while lifted.
+    let hertz = results_with(&dip, "300", "hertz");
+    for (h, a) in hertz.iter().zip(results_with(&dip, "300", "auto")) {
+        assert_eq!(h["contact_model"], "hertz");
+        assert_eq!(h, &a, "auto recomputes invalid results with hertz");
+        assert_eq!(num(h, "min_force_kn"), -112.5);
+        assert!(num(h, "contact_loss_ms") > 0.1, "{h}");
+        assert_eq!(h["contact_loss"], true);
+    }
+    // At 40 km/h the same weld is within the linear range: auto keeps the linear numbers.
+    for r in results_with(&dip, "40", "auto") {
+        assert_eq!(r["contact_model"], "linear");
+        assert_eq!(num(&r, "contact_loss_ms"), 0.0);
+    }
+    // The table names the model of every row.
+    let out = weldforce(&[
+        "compute",
+        "--input",
+        dip.to_str().unwrap(),
+        "--speeds-kmh",
+        "40,300",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("contact") && text.contains("loss ms"),
+        "{text}"
+    );
+    assert!(
+        text.contains(" hertz ") && text.contains(" linear "),
+        "{text}"
+    );
+    // A bad value is clap's usage error: exit 2, naming the flag and its values.
+    let out = weldforce(&["compute", "--input", "x.csv", "--contact", "elastic"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--contact") && err.contains("linear|hertz|auto"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bench_reports_the_hertz_throughput() {
+    let out = weldforce(&[
+        "bench",
+        "--welds",
+        "20",
+        "--seconds",
+        "0.2",
+        "--contact",
+        "hertz",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["contact"], "hertz");
+    assert!(v["evaluations_per_second"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["hertz_evaluations"], v["evaluations"]);
+}

@@ -11,7 +11,7 @@ use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 use weldforce::analysis::AnalysisConfig;
 use weldforce::geometry::{smooth, Profile};
-use weldforce::model::{Direction, Engine, ModelParams};
+use weldforce::model::{ContactChoice, Direction, Engine, ModelParams};
 
 /// Gauss–Legendre nodes and weights on [−1, 1] by Newton iteration on P_n.
 fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
@@ -273,7 +273,12 @@ fn worst_error_against_reference(p: ModelParams, seed: u64, random_speeds: usize
     let engine = Engine::new(p).unwrap();
     let r = Reference::new(&p);
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let cfg = AnalysisConfig::default();
+    // The linear engine against the linear reference (auto would hand the violent welds at
+    // 350 km/h to the Hertz solver, which tests/contact_reference.rs checks).
+    let cfg = AnalysisConfig {
+        contact: ContactChoice::Linear,
+        ..AnalysisConfig::default()
+    };
     let mut speeds: Vec<f64> = vec![20.0, 40.0, 140.0, 350.0];
     for _ in 0..random_speeds {
         // Log-uniform over 20–350 km/h.

@@ -10,7 +10,7 @@ use common::App;
 use serde_json::json;
 use weldforce::analysis::AnalysisConfig;
 use weldforce::geometry::Profile;
-use weldforce::model::{Engine, ModelParams, TrackPreset};
+use weldforce::model::{ContactChoice, Engine, ModelParams, TrackPreset};
 use weldforce::stats::regression::fit_through_origin;
 use weldforce::synth::{network, NetworkConfig};
 
@@ -63,7 +63,11 @@ fn damping_brings_the_peaks_back_to_the_weld_and_gamma_towards_the_paper() {
         ..NetworkConfig::default()
     });
     let speeds = [40.0, 80.0, 140.0, 300.0];
-    let cfg = AnalysisConfig::default();
+    // The support study is made with the paper's linear contact, like the paper's own tables.
+    let cfg = AnalysisConfig {
+        contact: ContactChoice::Linear,
+        ..AnalysisConfig::default()
+    };
     let mut gamma40 = Vec::new();
     let mut mean40 = Vec::new();
     let mut median40 = Vec::new();

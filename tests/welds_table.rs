@@ -31,6 +31,7 @@ fn section(id: &str, line: f64) -> Section {
         rail: "54E1".into(),
         vehicle: VehicleParams::default(),
         track: TrackParams::default(),
+        contact_model: None,
         created_at: "2026-01-01T00:00:00Z".into(),
         updated_at: "2026-01-01T00:00:00Z".into(),
     }
@@ -73,6 +74,8 @@ fn computed(id: &str, speeds: &[f64], line: f64, f: f64) -> Computed {
                 daf: 1.0 + force / 1000.0,
                 contact_loss: force > 150.0 && k == 1,
                 outside_linear_range: false,
+                contact_model: Default::default(),
+                contact_loss_ms: 0.0,
                 qi: force / 60.0,
             });
         }

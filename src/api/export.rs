@@ -3,8 +3,9 @@
 //!
 //! One row per weld (its latest measurement, or every measurement with `measurements=all`)
 //! and speed: metadata, geometry metrics, forces of both running directions, QI and flags,
-//! and `stale` (the results were computed by an older model and are being recomputed; the
-//! last CSV column, so that positional readers of the former columns keep working).
+//! the contact law behind the force (`contact_model`, `contact_loss_ms`), and `stale` (the
+//! results were computed by an older model and are being recomputed; the last CSV column, so
+//! that positional readers of the former columns keep working).
 //! A measurement not computed yet gets one row with empty speed and force fields, so no weld
 //! goes missing from an export. Rows are read page by page in key order (keyset pagination)
 //! and streamed, so a large network never sits in memory.
@@ -14,6 +15,7 @@
 
 use super::validate::clip;
 use super::{ApiQuery, AppError, AppState, FieldError, RequireRead};
+use crate::model::ContactModel;
 use crate::store::views::{
     export_page, unknown_sections, ExportCursor, ExportMeasurement, ExportResult, ExportScope,
 };
@@ -91,13 +93,18 @@ pub struct ExportRow {
     pub reverse_max_abs_force_kn: Option<f64>,
     /// Where it occurs, reverse direction (mm along the profile).
     pub reverse_position_of_max_mm: Option<f64>,
+    /// The contact law that produced `max_abs_force_kn` (the direction with the larger
+    /// force): `linear` or `hertz`.
+    pub contact_model: Option<ContactModel>,
+    /// The longer time without contact of the two directions (ms).
+    pub contact_loss_ms: Option<f64>,
     /// The results were computed by an older model than the section's current one and are
     /// being recomputed (false while not computed).
     pub stale: bool,
 }
 
 /// CSV header, in the field order of [`ExportRow`].
-pub const CSV_HEADER: [&str; 26] = [
+pub const CSV_HEADER: [&str; 28] = [
     "section_id",
     "rail",
     "line_speed_kmh",
@@ -123,6 +130,8 @@ pub const CSV_HEADER: [&str; 26] = [
     "forward_position_of_max_mm",
     "reverse_max_abs_force_kn",
     "reverse_position_of_max_mm",
+    "contact_model",
+    "contact_loss_ms",
     "stale",
 ];
 
@@ -157,7 +166,7 @@ fn csv_bool(v: Option<bool>) -> String {
 impl ExportRow {
     /// The row as CSV fields, in [`CSV_HEADER`] order: text fields defused against formula
     /// injection, not yet quoted (the csv writer quotes what needs it).
-    pub fn csv_fields(&self) -> [String; 26] {
+    pub fn csv_fields(&self) -> [String; 28] {
         [
             csv_text(&self.section_id),
             csv_text(&self.rail),
@@ -187,6 +196,10 @@ impl ExportRow {
             csv_num(self.forward_position_of_max_mm),
             csv_num(self.reverse_max_abs_force_kn),
             csv_num(self.reverse_position_of_max_mm),
+            self.contact_model
+                .map(|m| m.as_str().to_string())
+                .unwrap_or_default(),
+            csv_num(self.contact_loss_ms),
             self.stale.to_string(),
         ]
     }
@@ -229,6 +242,8 @@ pub fn rows_of(
         forward_position_of_max_mm: None,
         reverse_max_abs_force_kn: None,
         reverse_position_of_max_mm: None,
+        contact_model: None,
+        contact_loss_ms: None,
         stale: m.stale,
     };
     let Some(rs) = results.filter(|r| !r.is_empty()) else {
@@ -258,6 +273,16 @@ pub fn rows_of(
             let fold = |f: fn(&ExportResult) -> f64, pick: fn(f64, f64) -> f64| {
                 list.iter().map(|r| f(r)).reduce(pick).and_then(fin)
             };
+            // The law of the larger force (ties go to Hertz), as the maintenance list says.
+            let contact_model = list
+                .iter()
+                .max_by(|a, b| {
+                    a.max_abs_force_kn.total_cmp(&b.max_abs_force_kn).then(
+                        (a.contact_model == ContactModel::Hertz)
+                            .cmp(&(b.contact_model == ContactModel::Hertz)),
+                    )
+                })
+                .map(|r| r.contact_model);
             ExportRow {
                 speed_kmh: Some(v),
                 is_line_speed: Some((v - m.line_speed_kmh).abs() < 1e-9),
@@ -272,6 +297,8 @@ pub fn rows_of(
                 forward_position_of_max_mm: fwd.and_then(|r| fin(r.position_of_max_mm)),
                 reverse_max_abs_force_kn: rev.and_then(|r| fin(r.max_abs_force_kn)),
                 reverse_position_of_max_mm: rev.and_then(|r| fin(r.position_of_max_mm)),
+                contact_model,
+                contact_loss_ms: fold(|r| r.contact_loss_ms, f64::max),
                 ..base.clone()
             }
         })
@@ -569,6 +596,12 @@ mod tests {
             contact_loss: loss,
             outside_linear_range: false,
             qi: 1.2,
+            contact_model: if loss {
+                ContactModel::Hertz
+            } else {
+                ContactModel::Linear
+            },
+            contact_loss_ms: if loss { 1.5 } else { 0.0 },
         }
     }
 
@@ -592,6 +625,11 @@ mod tests {
         assert_eq!(r.contact_loss, Some(true));
         assert_eq!(r.forward_max_abs_force_kn, Some(30.0));
         assert_eq!(r.reverse_max_abs_force_kn, Some(40.0));
+        // The larger force (reverse) was made with Hertz; the loss time is the longer one.
+        assert_eq!(r.contact_model, Some(ContactModel::Hertz));
+        assert_eq!(r.contact_loss_ms, Some(1.5));
+        assert_eq!(rows[0].contact_model, Some(ContactModel::Linear));
+        assert_eq!(rows[0].contact_loss_ms, Some(0.0));
         let only = rows_of(&meas(true), Some(&rs), Some(40.0));
         assert_eq!(only.len(), 1);
         // Queued: one empty row, none when filtering by speed.
@@ -623,7 +661,9 @@ mod tests {
         assert_eq!(fields[15], "30");
         assert_eq!(fields[21], "30");
         assert_eq!(fields[23], "", "no reverse result");
-        assert_eq!(fields[25], "true", "stale, the last column");
+        assert_eq!(fields[25], "linear");
+        assert_eq!(fields[26], "0");
+        assert_eq!(fields[27], "true", "stale, the last column");
         assert_eq!(json["stale"], true);
     }
 

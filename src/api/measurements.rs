@@ -6,7 +6,7 @@ use super::validate::clip;
 use super::{ApiPath, ApiQuery, AppError, AppState, RequireIngest, RequireRead};
 use crate::analysis::SpeedResult;
 use crate::app::ingest::{self, IngestAccepted, UploadFormat, UploadMeta};
-use crate::model::Direction;
+use crate::model::{ContactModel, Direction};
 use crate::store::measurements::{self, MeasurementMeta};
 use crate::store::queue;
 use crate::store::results::{self, parse_direction};
@@ -135,6 +135,8 @@ pub struct HistoryOut {
     measurement_id: String,
     speed_kmh: f64,
     direction: Direction,
+    /// The contact law of these histories (the section's, as for its stored results).
+    contact_model: ContactModel,
     t_ms: Vec<f64>,
     force_kn: Vec<f64>,
     wheel_mm: Vec<f64>,
@@ -171,6 +173,7 @@ pub async fn history(
         measurement_id: h.measurement_id,
         speed_kmh,
         direction,
+        contact_model: h.history.contact_model,
         t_ms: h.history.t_ms,
         force_kn: h.history.force_kn,
         wheel_mm: h.history.wheel_mm,

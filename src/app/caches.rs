@@ -95,6 +95,8 @@ mod tests {
                 },
                 pending_measurements: 0,
                 stale_measurements: 0,
+                nonlinear_welds: 0,
+                nonlinear_welds_any_speed: 0,
                 statistics: crate::stats::population_statistics(
                     &crate::stats::PopulationInput::default(),
                     crate::stats::StatsOptions::default(),

@@ -22,7 +22,7 @@ pub const MAX_HISTORY_POINTS: usize = 20_000;
 /// that profile took 1.5–2.3 s, and a dozen such requests starved uploads' computations.
 pub const MAX_HISTORY_WORK: usize = 10_001_000;
 
-/// One overpass of a measured weld.
+/// One overpass of a measured weld (`history.contact_model` says which contact law made it).
 #[derive(Debug, Clone)]
 pub struct WeldHistory {
     /// The measurement.
@@ -86,8 +86,10 @@ pub async fn history(
                 spacing: None,
             };
             let engine = c.engine(&input.params).map_err(|e| e.to_string())?;
+            // The section's contact law, as its stored results were computed with.
+            let config = c.config_for(input.contact_model);
             let history = engine
-                .history(&profile, &c.config, speed_kmh, direction, points)
+                .history(&profile, &config, speed_kmh, direction, points)
                 .map_err(|e| e.to_string())?;
             let smoothed = geometry::smoothed(&profile, c.config.smoothing_points)
                 .map_err(|e| e.to_string())?;

@@ -1,12 +1,15 @@
 //! The section use cases: create, read and change a track section. A change of its
-//! parameters or line speed re-queues the computation of every measurement of the section.
+//! parameters, contact law or line speed re-queues the computation of every measurement of the
+//! section.
 
 use super::validate::{check_id, check_label, check_range, clip};
 use super::{AppError, AppState, FieldError};
 use crate::analysis::{MAX_SPEED_KMH, MIN_SPEED_KMH};
 use crate::geometry::Profile;
 use crate::jobs::ComputeError;
-use crate::model::{ModelParams, RailPreset, TrackParams, TrackPreset, VehicleParams};
+use crate::model::{
+    ContactChoice, ModelParams, RailPreset, TrackParams, TrackPreset, VehicleParams,
+};
 use crate::store::queue::{self, JobKind};
 use crate::store::sections::{self, Section};
 use crate::store::{begin_write, measurements, now_text};
@@ -131,6 +134,33 @@ pub struct SectionCreate {
     /// Vehicle parameters overriding Table 1's.
     #[serde(default)]
     pub vehicle: Option<VehicleOverrides>,
+    /// Contact law `linear`, `hertz` or `auto`; absent or null = the service's default.
+    /// Any JSON value is taken here so that a wrong one is a 422 naming this field.
+    #[serde(default, deserialize_with = "present")]
+    pub contact_model: Option<serde_json::Value>,
+}
+
+/// A field that is present in the body, even as `null` (`Some(Value::Null)`), told from an
+/// absent one (`None`, by `#[serde(default)]`).
+fn present<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<serde_json::Value>, D::Error> {
+    serde_json::Value::deserialize(d).map(Some)
+}
+
+/// The contact choice a body's `contact_model` names: `Ok(None)` for null (the service's
+/// default); the reason for the field's 422 for anything but `linear`, `hertz`, `auto`.
+fn parse_contact(v: &serde_json::Value) -> Result<Option<ContactChoice>, String> {
+    let known = ContactChoice::NAMES.join(", ");
+    match v {
+        serde_json::Value::Null => Ok(None),
+        serde_json::Value::String(name) => name
+            .parse()
+            .map(Some)
+            .map_err(|_| format!("unknown contact model '{}' (known: {known})", clip(name))),
+        other => Err(format!(
+            "must be one of {known} or null, not {}",
+            clip(&other.to_string())
+        )),
+    }
 }
 
 /// Body of `PATCH /api/v1/sections/{section_id}`: every field optional.
@@ -152,6 +182,10 @@ pub struct SectionPatch {
     /// Vehicle parameters to change.
     #[serde(default)]
     pub vehicle: Option<VehicleOverrides>,
+    /// New contact law `linear`, `hertz` or `auto`; null = back to the service's default;
+    /// absent = unchanged.
+    #[serde(default, deserialize_with = "present")]
+    pub contact_model: Option<serde_json::Value>,
 }
 
 /// A section with its stored counts.
@@ -252,11 +286,13 @@ fn check_ranges(p: &ModelParams) -> Vec<FieldError> {
         .collect()
 }
 
-/// Checks the parameters and that the model computes with them (a short trial weld), so
-/// a section never holds parameters its measurements cannot be computed with.
+/// Checks the parameters and that the model computes with them and the section's contact law
+/// `contact` (a short trial weld), so a section never holds parameters its measurements cannot
+/// be computed with.
 async fn check_params(
     state: &AppState,
     params: ModelParams,
+    contact: Option<ContactChoice>,
     line_speed_kmh: f64,
 ) -> Result<(), AppError> {
     let errors = check_ranges(&params);
@@ -279,7 +315,7 @@ async fn check_params(
                 .map(|i| if (55..65).contains(&i) { -0.1 } else { 0.0 })
                 .collect();
             let profile = Profile::from_heights(5.0, z).map_err(|e| e.to_string())?;
-            c.analyze(&params, &profile, &[line_speed_kmh])
+            c.analyze_with(&params, &c.config_for(contact), &profile, &[line_speed_kmh])
                 .map(|_| ())
                 .map_err(|e| e.to_string())
         })
@@ -316,6 +352,13 @@ pub async fn create(state: &AppState, body: SectionCreate) -> Result<Section, Ap
     if let Err(e) = check_range(body.line_speed_kmh, MIN_SPEED_KMH, MAX_SPEED_KMH) {
         errors.push(FieldError::field("line_speed_kmh", e));
     }
+    let contact_model = match body.contact_model.as_ref().map(parse_contact).transpose() {
+        Ok(c) => c.flatten(),
+        Err(e) => {
+            errors.push(FieldError::field("contact_model", e));
+            None
+        }
+    };
     let rail = match body.rail.as_deref().map(parse_rail).transpose() {
         Ok(r) => r.unwrap_or_default(),
         Err(_) => {
@@ -339,7 +382,7 @@ pub async fn create(state: &AppState, body: SectionCreate) -> Result<Section, Ap
     if let Some(v) = &body.vehicle {
         apply_vehicle(&mut params.vehicle, v);
     }
-    check_params(state, params, body.line_speed_kmh).await?;
+    check_params(state, params, contact_model, body.line_speed_kmh).await?;
     let now = now_text();
     let section = Section {
         section_id: body.section_id,
@@ -348,12 +391,14 @@ pub async fn create(state: &AppState, body: SectionCreate) -> Result<Section, Ap
         rail: rail.as_str().to_string(),
         vehicle: params.vehicle,
         track: params.track,
+        contact_model,
         created_at: now.clone(),
         updated_at: now,
     };
     // The row and the fingerprint its results will have, in one transaction: a section
     // never exists without its expected model (its results would not be judged stale).
-    let fingerprint = super::staleness::expected_fingerprint(state, &section.params());
+    let fingerprint =
+        super::staleness::expected_fingerprint(state, &section.params(), section.contact_model);
     let mut tx = begin_write(&state.db).await?;
     if !sections::insert(&mut *tx, &section).await? {
         tx.rollback().await?;
@@ -381,8 +426,9 @@ pub async fn detail(state: &AppState, section_id: &str) -> Result<SectionDetail,
     })
 }
 
-/// Changes a section; a change of its parameters or line speed re-queues the computation of
-/// every measurement of the section (the recompute job, in the same transaction).
+/// Changes a section; a change of its parameters, contact law or line speed re-queues the
+/// computation of every measurement of the section (the recompute job, in the same
+/// transaction).
 pub async fn patch(
     state: &AppState,
     section_id: &str,
@@ -392,7 +438,14 @@ pub async fn patch(
         AppError::not_found(format!("section '{}' does not exist", clip(section_id)))
     })?;
     let mut section = original.clone();
-    let before = (section.params(), section.line_speed_kmh);
+    // The contact law the section computes with: its own, or the service's default. Choosing
+    // explicitly the law it already follows changes no result, so it queues nothing.
+    let effective = |c: Option<ContactChoice>| c.unwrap_or(state.compute.config.contact);
+    let before = (
+        section.params(),
+        effective(section.contact_model),
+        section.line_speed_kmh,
+    );
     if let Some(name) = &body.name {
         check_label(name, 200).map_err(|e| AppError::invalid_field("name", e))?;
         section.name = name.clone();
@@ -400,6 +453,10 @@ pub async fn patch(
     if let Some(v) = body.line_speed_kmh {
         check_line_speed(v)?;
         section.line_speed_kmh = v;
+    }
+    if let Some(v) = &body.contact_model {
+        section.contact_model =
+            parse_contact(v).map_err(|e| AppError::invalid_field("contact_model", e))?;
     }
     let mut params = section.params();
     if let Some(rail) = &body.rail {
@@ -414,9 +471,14 @@ pub async fn patch(
     if let Some(v) = &body.vehicle {
         apply_vehicle(&mut params.vehicle, v);
     }
-    let changed = (params, section.line_speed_kmh) != before;
+    // A new contact law changes the results as a new parameter does: the same recompute.
+    let changed = (
+        params,
+        effective(section.contact_model),
+        section.line_speed_kmh,
+    ) != before;
     if changed {
-        check_params(state, params, section.line_speed_kmh).await?;
+        check_params(state, params, section.contact_model, section.line_speed_kmh).await?;
     }
     section.vehicle = params.vehicle;
     section.track = params.track;
@@ -437,7 +499,8 @@ pub async fn patch(
     sections::update(&mut tx, &section).await?;
     // New parameters, new expected model: the section's results are stale (the API says so)
     // until the recompute job below has written them again.
-    let fingerprint = super::staleness::expected_fingerprint(state, &section.params());
+    let fingerprint =
+        super::staleness::expected_fingerprint(state, &section.params(), section.contact_model);
     crate::store::staleness::set_section_fingerprint(&mut tx, section_id, &fingerprint).await?;
     let mut recompute_job_id = None;
     if changed {

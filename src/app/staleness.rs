@@ -1,26 +1,31 @@
 //! Results that know their model: every stored result carries the fingerprint of the model
 //! that computed it ([`crate::analysis::model_fingerprint`]: engine version, the section's
-//! parameters, the service's smoothing and QI table), every section the fingerprint its
-//! results should have under the running binary. Where the two differ the results are
+//! parameters and contact law, the service's smoothing and QI table), every section the
+//! fingerprint its results should have under the running binary. Where the two differ the results are
 //! *stale*: the API and the dashboard say so, and they are recomputed in the background.
 //!
-//! The section's fingerprint is written when the section is created or its parameters
-//! change ([`super::sections`]), and for every section at start-up ([`requeue_stale`], run
-//! by [`super::AppState::new`]), because the running binary's model may differ from the one
-//! that wrote the database (a new `MODEL_VERSION`, another `--smoothing-points` or
-//! `--qi-limits`). Statistics include stale results and count them (`stale_measurements`).
+//! The section's fingerprint is written when the section is created or its parameters or
+//! contact law change ([`super::sections`]), and for every section at start-up
+//! ([`requeue_stale`], run by [`super::AppState::new`]), because the running binary's model may
+//! differ from the one that wrote the database (a new `MODEL_VERSION`, another
+//! `--smoothing-points`, `--qi-limits` or `--contact`). Statistics include stale results and count them (`stale_measurements`).
 
 use super::{AppError, AppState};
 use crate::analysis::model_fingerprint;
-use crate::model::ModelParams;
+use crate::model::{ContactChoice, ModelParams};
 use crate::store::queue::{self, JobKind};
 use crate::store::{begin_write, sections, staleness, StoreError};
 use std::time::{Duration, Instant};
 
-/// The fingerprint the results of a section with `params` have when this service computes
-/// them: its parameters with the workers' smoothing and QI table.
-pub fn expected_fingerprint(state: &AppState, params: &ModelParams) -> String {
-    model_fingerprint(params, &state.compute.config)
+/// The fingerprint the results of a section with `params` and contact choice `contact`
+/// (`None` = the service's default) have when this service computes them: the workers'
+/// effective configuration for it ([`crate::jobs::Compute::config_for`], what they write).
+pub fn expected_fingerprint(
+    state: &AppState,
+    params: &ModelParams,
+    contact: Option<ContactChoice>,
+) -> String {
+    model_fingerprint(params, &state.compute.config_for(contact))
 }
 
 /// One recomputation queued by [`requeue_stale`].
@@ -73,7 +78,7 @@ pub async fn requeue_stale(state: &AppState) -> Result<StaleRequeue, StoreError>
             }
             Err(e) => return Err(e),
         };
-        let expected = expected_fingerprint(state, &section.params());
+        let expected = expected_fingerprint(state, &section.params(), section.contact_model);
         if stored.as_deref() != Some(expected.as_str())
             && staleness::set_section_fingerprint(&mut tx, &section_id, &expected).await?
         {

@@ -39,6 +39,13 @@ pub struct StatisticsResponse {
     /// recomputation writes new ones), and counted here so that two models are never mixed
     /// silently.
     pub stale_measurements: usize,
+    /// Welds whose latest measurement has a result at the line speed (either direction) made
+    /// with the nonlinear Hertz contact: where the linear model left its validity (`auto`), or
+    /// every computed weld of a section set to `hertz`.
+    pub nonlinear_welds: usize,
+    /// Welds whose latest measurement has a result at any speed made with the nonlinear Hertz
+    /// contact.
+    pub nonlinear_welds_any_speed: usize,
     /// The statistics.
     #[serde(flatten)]
     pub statistics: PopulationStatistics,
@@ -180,6 +187,8 @@ pub async fn compute(
 ) -> Result<StatisticsAnswer, AppError> {
     let pop = population::load_compact(&state.db, filter).await?;
     let (pending, stale) = (pop.pending, pop.stale);
+    let (nonlinear_welds, nonlinear_welds_any_speed) =
+        (pop.nonlinear_welds, pop.nonlinear_welds_any_speed);
     // CPU work of a read: on the read pool, never in the way of computations.
     let (statistics, samples) = state
         .compute
@@ -197,6 +206,8 @@ pub async fn compute(
         },
         pending_measurements: pending,
         stale_measurements: stale,
+        nonlinear_welds,
+        nonlinear_welds_any_speed,
         statistics,
     };
     let body = Bytes::from(

@@ -1,7 +1,7 @@
 //! `weldforce compute`: geometry metrics and contact forces of profile files, on the
 //! command line (a file, or every `.csv`/`.txt`/`.asc` file of a folder).
 
-use super::model_args::ModelArgs;
+use super::model_args::{ContactArg, ModelArgs};
 use super::CliError;
 use crate::analysis::{AnalysisConfig, WeldAnalysis};
 use crate::geometry::{check_quality, parse_profile_text, Profile, QiTable, QualityWarning};
@@ -42,6 +42,10 @@ pub struct ComputeArgs {
     /// Rail, track (support) and vehicle parameters.
     #[command(flatten)]
     pub model: ModelArgs,
+    /// Contact law: linear (the paper's, Eq. 36), hertz (nonlinear, with loss of contact), or
+    /// auto (linear, recomputed with hertz where DAF > 2 or the force falls below −Q).
+    #[arg(long, value_enum, value_name = "linear|hertz|auto", default_value_t = ContactArg::Auto)]
+    pub contact: ContactArg,
     /// Admissible 25 mm inclination against speed for the QI, as KMH:MRAD points.
     #[arg(long, value_name = "KMH:MRAD,...", default_value = "40:3.2,300:1.0")]
     pub qi_limits: String,
@@ -87,6 +91,7 @@ fn setup(args: &ComputeArgs) -> Result<Setup, CliError> {
     let config = AnalysisConfig {
         smoothing_points: args.smoothing_points,
         qi_table,
+        contact: args.contact.into(),
     };
     crate::geometry::check_smoothing(config.smoothing_points).map_err(|e| usage(&e))?;
     if args.speeds_kmh.is_empty() {
@@ -330,8 +335,18 @@ fn table(input: &Path, report: &Report) -> String {
         a.max_abs_inclination_25mm_mrad
     );
     s.push_str(&format!(
-        "{:>8} {:>8} {:>10} {:>10} {:>10} {:>9} {:>9} {:>6} {:>6}  flags\n",
-        "km/h", "dir", "max kN", "min kN", "max|F| kN", "t_max ms", "x_max mm", "DAF", "QI"
+        "{:>8} {:>8} {:>10} {:>10} {:>10} {:>9} {:>9} {:>6} {:>6} {:>7} {:>8}  flags\n",
+        "km/h",
+        "dir",
+        "max kN",
+        "min kN",
+        "max|F| kN",
+        "t_max ms",
+        "x_max mm",
+        "DAF",
+        "QI",
+        "contact",
+        "loss ms"
     ));
     for r in &a.results {
         let mut flags = Vec::new();
@@ -345,7 +360,7 @@ fn table(input: &Path, report: &Report) -> String {
             flags.push("DAF>2");
         }
         s.push_str(&format!(
-            "{:>8} {:>8} {:>10.2} {:>10.2} {:>10.2} {:>9.3} {:>9.1} {:>6.3} {:>6.2}  {}\n",
+            "{:>8} {:>8} {:>10.2} {:>10.2} {:>10.2} {:>9.3} {:>9.1} {:>6.3} {:>6.2} {:>7} {:>8.2}  {}\n",
             fmt_speed(r.speed_kmh),
             r.direction.as_str(),
             r.max_force_kn,
@@ -355,6 +370,8 @@ fn table(input: &Path, report: &Report) -> String {
             r.position_of_max_mm,
             r.daf,
             r.qi,
+            r.contact_model.as_str(),
+            r.contact_loss_ms,
             flags.join(" ")
         ));
     }

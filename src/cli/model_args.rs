@@ -2,7 +2,7 @@
 //! parameter (Table 1 and the damped support), shared by every subcommand that computes.
 
 use super::CliError;
-use crate::model::{ModelParams, RailPreset, TrackPreset};
+use crate::model::{ContactChoice, ModelParams, RailPreset, TrackPreset};
 
 /// Rail, track and vehicle flags (SI units, as in the paper's Table 1). Presets apply first
 /// (`--rail`, then `--track-preset` for the support), single flags on top.
@@ -234,5 +234,26 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("sleeper_mass"), "{e}");
+    }
+}
+
+/// `--contact`: the contact law (clap lists the values in its errors and help).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ContactArg {
+    /// The paper's spring linearised at the static load (Eq. 36).
+    Linear,
+    /// The nonlinear Hertz law with loss of contact, everywhere.
+    Hertz,
+    /// Linear, recomputed with Hertz where DAF > 2 or the force falls below −Q.
+    Auto,
+}
+
+impl From<ContactArg> for ContactChoice {
+    fn from(c: ContactArg) -> Self {
+        match c {
+            ContactArg::Linear => ContactChoice::Linear,
+            ContactArg::Hertz => ContactChoice::Hertz,
+            ContactArg::Auto => ContactChoice::Auto,
+        }
     }
 }

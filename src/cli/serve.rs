@@ -5,6 +5,7 @@ use crate::analysis::{AnalysisConfig, MAX_SPEED_KMH, MIN_SPEED_KMH};
 use crate::app::{self, AppState, ServiceConfig, DEFAULT_BODY_LIMIT_BYTES};
 use crate::geometry::{check_smoothing, QiTable};
 use crate::http::server::{self, EdgeLimits};
+use crate::model::ContactChoice;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -55,6 +56,14 @@ pub struct ServeArgs {
         value_name = "N"
     )]
     pub smoothing_points: usize,
+    /// Contact law of sections that choose none: `linear` (the paper's, Eq. 36), `hertz` (nonlinear, with loss of contact) or `auto` (linear, Hertz where the linear result leaves its validity).
+    #[arg(
+        long,
+        env = "WELDFORCE_CONTACT",
+        default_value = "auto",
+        value_name = "linear|hertz|auto"
+    )]
+    pub contact: String,
     /// Largest accepted request body in bytes (larger: 413).
     #[arg(long, env = "WELDFORCE_BODY_LIMIT_BYTES", default_value_t = DEFAULT_BODY_LIMIT_BYTES, value_name = "BYTES")]
     pub body_limit_bytes: usize,
@@ -151,6 +160,13 @@ impl ServeArgs {
             .map_err(|e| CliError::Usage(format!("--qi-limits: {e}")))?;
         check_smoothing(self.smoothing_points)
             .map_err(|e| CliError::Usage(format!("--smoothing-points: {e}")))?;
+        let contact: ContactChoice = self.contact.parse().map_err(|_| {
+            CliError::Usage(format!(
+                "--contact '{}' is not one of {}",
+                self.contact,
+                ContactChoice::NAMES.join(", ")
+            ))
+        })?;
         let defaults = ServiceConfig::default();
         let workers = self.workers.unwrap_or(defaults.workers);
         if !(1..=256).contains(&workers) {
@@ -199,6 +215,7 @@ impl ServeArgs {
             analysis: AnalysisConfig {
                 smoothing_points: self.smoothing_points,
                 qi_table,
+                contact,
             },
             body_limit_bytes: self.body_limit_bytes,
             max_batch_measurements: self.max_batch,
@@ -404,11 +421,24 @@ mod tests {
         assert_eq!(c.edge.body_timeout, Duration::from_secs(300));
         assert_eq!(c.edge.idle_timeout, Duration::from_secs(15));
         assert_eq!((c.edge.max_connections, c.edge.max_uploads), (100, 4));
+        assert_eq!(c.analysis.contact, ContactChoice::Auto, "the default");
         // A short header timeout also shortens the overflow's.
         let c = serve_args(&["--header-timeout-secs", "1", "--idle-timeout-secs", "1"])
             .config()
             .unwrap();
         assert_eq!(c.edge.overflow_header_timeout, Duration::from_secs(1));
+    }
+
+    #[test]
+    fn the_contact_flag_sets_the_service_default() {
+        for (flag, want) in [
+            ("linear", ContactChoice::Linear),
+            ("hertz", ContactChoice::Hertz),
+            ("auto", ContactChoice::Auto),
+        ] {
+            let c = serve_args(&["--contact", flag]).config().unwrap();
+            assert_eq!(c.analysis.contact, want, "{flag}");
+        }
     }
 
     #[test]
@@ -420,6 +450,7 @@ mod tests {
             &["--idle-timeout-secs", "11"],
             &["--max-connections", "0"],
             &["--max-uploads", "0"],
+            &["--contact", "quadratic"],
         ] {
             assert!(
                 matches!(serve_args(bad).config(), Err(CliError::Usage(_))),

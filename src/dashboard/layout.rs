@@ -3,6 +3,7 @@
 //! figures, QI cells and flags, number formatting and links. Pages are complete without
 //! JavaScript.
 
+use crate::model::ContactModel;
 use maud::{html, Markup, PreEscaped};
 use std::fmt::Write as _;
 
@@ -153,14 +154,61 @@ pub fn qi_cell(qi: Option<f64>) -> Markup {
     }
 }
 
-/// Flags of one result as badges.
-pub fn flags(contact_loss: bool, outside_linear_range: bool) -> Markup {
+/// The contact law in words, as the pages name it.
+pub fn contact_model_text(m: ContactModel) -> &'static str {
+    match m {
+        ContactModel::Hertz => "nonlinear Hertz contact",
+        ContactModel::Linear => "linear contact (Eq. 36)",
+    }
+}
+
+/// The contact law that made a force, as a table cell: a badge for Hertz (the numbers a reader
+/// must not compare with the linear ones unawares), plain text for linear.
+pub fn contact_cell(m: Option<ContactModel>) -> Markup {
+    html! {
+        @match m {
+            Some(ContactModel::Hertz) => td class="l" {
+                span class="flag hertz" title="computed with the nonlinear Hertz contact, which \
+                    lets the wheel leave the rail: the linear spring (Eq. 36) is not valid here" {
+                    "Hertz"
+                }
+            },
+            Some(ContactModel::Linear) => td class="l muted" { "linear" },
+            None => td class="l muted" { "–" },
+        }
+    }
+}
+
+/// Flags of one result as badges. `model` is the contact law that made it: a Hertz result's
+/// contact loss is a real lift-off of `loss_ms`, a linear one's a force below −Q that the
+/// linear spring cannot make physical; DAF > 2 only flags a linear result (the Hertz law has
+/// no linear range to leave).
+pub fn flags(
+    contact_loss: bool,
+    outside_linear_range: bool,
+    model: ContactModel,
+    loss_ms: Option<f64>,
+) -> Markup {
+    let during = match loss_ms {
+        Some(t) if t.is_finite() && t > 0.0 => format!(" for {t:.2} ms"),
+        _ => String::new(),
+    };
+    let (loss_title, non_linear) = match model {
+        ContactModel::Hertz => (
+            format!("the wheel leaves the rail{during}: no contact force, F = −Q"),
+            false,
+        ),
+        ContactModel::Linear => (
+            format!("min force below −Q{during}: the linear wheel would lift off"),
+            outside_linear_range,
+        ),
+    };
     html! {
         @if contact_loss {
-            span class="flag bad" title="min force below −Q: the wheel lifts off" { "contact loss" }
+            span class="flag bad" title=(loss_title) { "contact loss" }
             " "
         }
-        @if outside_linear_range {
+        @if non_linear {
             span class="flag warn" title="DAF above 2: outside the linear Hertz range" { "non-linear" }
         }
     }
@@ -198,7 +246,19 @@ mod tests {
         );
         assert!(qi_cell(Some(1.2)).into_string().contains("bad"));
         assert!(qi_cell(None).into_string().contains("–"));
-        assert!(flags(true, false).into_string().contains("contact loss"));
+        let linear = flags(true, true, ContactModel::Linear, Some(1.5)).into_string();
+        assert!(linear.contains("contact loss") && linear.contains("for 1.50 ms"));
+        assert!(
+            linear.contains("non-linear"),
+            "a linear result out of its range"
+        );
+        let hertz = flags(true, true, ContactModel::Hertz, Some(2.0)).into_string();
+        assert!(hertz.contains("the wheel leaves the rail for 2.00 ms"));
+        assert!(!hertz.contains("non-linear"), "no linear range for Hertz");
+        assert!(contact_cell(Some(ContactModel::Hertz))
+            .into_string()
+            .contains("flag hertz"));
+        assert!(contact_cell(None).into_string().contains("–"));
     }
 
     #[test]

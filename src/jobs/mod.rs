@@ -16,7 +16,9 @@ use tokio::sync::Notify;
 
 use crate::analysis::{AnalysisConfig, AnalysisError, WeldAnalysis};
 use crate::geometry::Profile;
-use crate::model::{CacheUsage, Engine, KernelCache, ModelError, ModelParams, ParamsKey};
+use crate::model::{
+    CacheUsage, ContactChoice, Engine, KernelCache, ModelError, ModelParams, ParamsKey,
+};
 use quick_cache::sync::Cache;
 use quick_cache::Weighter;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -153,7 +155,8 @@ pub struct Compute {
     engines: Cache<ParamsKey, EngineEntry, EngineWeighter>,
     engines_capacity: u64,
     kernels: Arc<KernelCache>,
-    /// Smoothing and QI table used by every analysis.
+    /// Smoothing, QI table and the default contact law of every analysis (a section may choose
+    /// another contact law: [`Compute::config_for`]).
     pub config: AnalysisConfig,
     threads: usize,
     read_threads: usize,
@@ -333,15 +336,37 @@ impl Compute {
         built.map(|e| e.engine)
     }
 
-    /// Analyses one profile with the section's parameters at `speeds_kmh` (pool threads only).
+    /// The configuration a section with contact choice `contact` (its `contact_model`; `None`
+    /// = the service's default) is computed with: the service's smoothing and QI table with
+    /// that contact law. Its fingerprint is the one the section's results carry.
+    pub fn config_for(&self, contact: Option<ContactChoice>) -> AnalysisConfig {
+        AnalysisConfig {
+            contact: contact.unwrap_or(self.config.contact),
+            ..self.config.clone()
+        }
+    }
+
+    /// Analyses one profile with the section's parameters at `speeds_kmh` under the service's
+    /// configuration (pool threads only).
     pub fn analyze(
         &self,
         params: &ModelParams,
         profile: &Profile,
         speeds_kmh: &[f64],
     ) -> Result<WeldAnalysis, ComputeError> {
+        self.analyze_with(params, &self.config, profile, speeds_kmh)
+    }
+
+    /// Analyses one profile with the section's parameters at `speeds_kmh` under `config`
+    /// (a section's [`Compute::config_for`]; pool threads only).
+    pub fn analyze_with(
+        &self,
+        params: &ModelParams,
+        config: &AnalysisConfig,
+        profile: &Profile,
+        speeds_kmh: &[f64],
+    ) -> Result<WeldAnalysis, ComputeError> {
         let engine = self.engine(params)?;
-        let config = &self.config;
         catch_unwind(AssertUnwindSafe(|| {
             engine.analyze(profile, config, speeds_kmh)
         }))

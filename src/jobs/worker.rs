@@ -446,7 +446,7 @@ fn background_priority() {
 }
 
 /// Computes one measurement: the configured speeds plus the section's line speed, with the
-/// fingerprint of the model that computed it.
+/// section's contact law, and the fingerprint of the model that computed it.
 fn compute_one(
     compute: &super::Compute,
     speeds: &[f64],
@@ -463,8 +463,11 @@ fn compute_one(
         z_mm: input.heights_mm.clone(),
         spacing: None,
     };
+    // The section's contact choice over the service's default: the effective configuration,
+    // whose fingerprint is the one `app::staleness` expects for the section.
+    let config = compute.config_for(input.contact_model);
     let r = compute
-        .analyze(&input.params, &profile, &speeds)
+        .analyze_with(&input.params, &config, &profile, &speeds)
         .map(|analysis| Computed {
             measurement_id: input.measurement_id.clone(),
             line_speed_kmh: input.line_speed_kmh,
@@ -472,7 +475,7 @@ fn compute_one(
             // The parameters and settings this very computation used: if the section changed
             // since they were read, a newer task supersedes this one and its results are not
             // written (`queue::finish_in_tx`), so the stored fingerprint is always true.
-            model_fingerprint: Some(model_fingerprint(&input.params, &compute.config)),
+            model_fingerprint: Some(model_fingerprint(&input.params, &config)),
         });
     (r, start.elapsed().as_secs_f64())
 }

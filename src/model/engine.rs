@@ -10,6 +10,7 @@
 //! on cubic Hermite pieces between grid points, and re-evaluate the interior candidates
 //! exactly by direct superposition.
 
+use super::hertz::HertzKernel;
 use super::params::{ModelParams, ParamError, ParamsKey};
 use super::response::RampResponse;
 use super::transfer::Transfer;
@@ -144,6 +145,9 @@ pub struct ForceSummary {
     pub time_of_min_s: f64,
     /// Time of the largest absolute force (s).
     pub time_of_max_abs_s: f64,
+    /// Time without contact (s): with the linear law the time F < −Q, where the wheel would
+    /// have left the rail; with the Hertz law the time P = 0.
+    pub contact_loss_s: f64,
 }
 
 /// Sampled time histories of one overpass (SI).
@@ -198,10 +202,25 @@ impl Weighter<KernelKey, Arc<Kernel>> for KernelWeighter {
     }
 }
 
+/// Hertz kernel key: parameter set, interval and speed bits, number of weights.
+type HertzKey = (ParamsKey, u64, u64, usize);
+
+/// Weighs Hertz kernels by their bytes.
+#[derive(Clone, Copy, Debug)]
+struct HertzWeighter;
+
+impl Weighter<HertzKey, Arc<HertzKernel>> for HertzWeighter {
+    fn weight(&self, _key: &HertzKey, k: &Arc<HertzKernel>) -> u64 {
+        k.bytes()
+    }
+}
+
 /// The kernels of one or more engines (shared by every parameter set of a service), bounded
 /// in bytes with quick_cache's CLOCK-Pro eviction, and the FFT planner they are built with.
+/// A quarter of the bound holds the nonlinear solver's weights ([`HertzKernel`]).
 pub struct KernelCache {
     map: Cache<KernelKey, Arc<Kernel>, KernelWeighter>,
+    hertz: Cache<HertzKey, Arc<HertzKernel>, HertzWeighter>,
     planner: Mutex<FftPlanner<f64>>,
     capacity: u64,
 }
@@ -220,9 +239,16 @@ impl KernelCache {
         // A 1.2 m weld at 5 mm has kernels of 16–32 kB; the estimate only sizes the shards
         // (quick_cache keeps ≥ 32 per shard, so small caches get one shard and can hold
         // kernels up to almost their whole bound).
-        let estimated = (capacity_bytes / (32 << 10)).max(1) as usize;
+        let hertz_bytes = capacity_bytes / 4;
+        let linear_bytes = capacity_bytes - hertz_bytes;
+        let estimated = (linear_bytes / (32 << 10)).max(1) as usize;
         Self {
-            map: Cache::with_weighter(estimated, capacity_bytes, KernelWeighter),
+            map: Cache::with_weighter(estimated, linear_bytes, KernelWeighter),
+            hertz: Cache::with_weighter(
+                (hertz_bytes / (16 << 10)).max(1) as usize,
+                hertz_bytes,
+                HertzWeighter,
+            ),
             planner: Mutex::new(FftPlanner::new()),
             capacity: capacity_bytes,
         }
@@ -231,8 +257,8 @@ impl KernelCache {
     /// Entries, bytes and bound of the cache now.
     pub fn usage(&self) -> CacheUsage {
         CacheUsage {
-            entries: self.map.len() as u64,
-            bytes: self.map.weight(),
+            entries: (self.map.len() + self.hertz.len()) as u64,
+            bytes: self.map.weight() + self.hertz.weight(),
             capacity_bytes: self.capacity,
         }
     }
@@ -240,6 +266,20 @@ impl KernelCache {
     /// Drops every kernel.
     pub fn clear(&self) {
         self.map.clear();
+        self.hertz.clear();
+    }
+
+    /// The Hertz kernel of `key` for (Δx, V, len), built by `build` if missing.
+    pub(crate) fn hertz_kernel(
+        &self,
+        key: ParamsKey,
+        dx_m: f64,
+        v: f64,
+        len: usize,
+        build: impl FnOnce() -> Result<Arc<HertzKernel>, ModelError>,
+    ) -> Result<Arc<HertzKernel>, ModelError> {
+        self.hertz
+            .get_or_insert_with(&(key, dx_m.to_bits(), v.to_bits(), len), build)
     }
 }
 
@@ -321,6 +361,16 @@ impl Engine {
     /// The parameters of this engine.
     pub fn params(&self) -> &ModelParams {
         &self.params
+    }
+
+    /// The key of this parameter set in the kernel caches.
+    pub(crate) fn cache_key(&self) -> ParamsKey {
+        self.key
+    }
+
+    /// The transfer functions of this parameter set.
+    pub(crate) fn transfer(&self) -> &Transfer {
+        &self.transfer
     }
 
     /// Linearised Hertz stiffness in use (N/m).
@@ -471,6 +521,7 @@ impl Engine {
             .collect();
         let longest = kernels.iter().map(|k| k.tau).fold(0.0, f64::max) * (intervals + 1) as f64;
         let ramp = self.ramp(longest);
+        let q_n = self.params.vehicle.wheel_load_n;
         BUFFERS.with(|cell| {
             let mut b = cell.borrow_mut();
             let b = &mut *b;
@@ -486,7 +537,9 @@ impl Engine {
                         } else {
                             (&b.val_b, &b.der_b)
                         };
-                        extremes(kernel, &ramp, &dtheta[e], v, val, der, stride, intervals)
+                        extremes(
+                            kernel, &ramp, &dtheta[e], v, val, der, stride, intervals, q_n,
+                        )
                     })
                     .collect();
                 out.push(per);
@@ -495,7 +548,7 @@ impl Engine {
         })
     }
 
-    fn check(
+    pub(crate) fn check(
         &self,
         lens: impl Iterator<Item = usize>,
         dx_m: f64,
@@ -543,13 +596,7 @@ impl Engine {
         let ramp = self.ramp(end + tau);
         let c = kink_rates(z_m, dx_m, v);
         let points = points.max(2);
-        let mut h = TimeHistory {
-            t_s: Vec::with_capacity(points),
-            force_n: Vec::with_capacity(points),
-            wheel_m: Vec::with_capacity(points),
-            rail_m: Vec::with_capacity(points),
-            excitation_m: Vec::with_capacity(points),
-        };
+        let mut h = TimeHistory::with_capacity(points);
         for i in 0..points {
             let t = end * i as f64 / (points - 1) as f64;
             let (mut f, mut u, mut w) = (0.0, 0.0, 0.0);
@@ -562,18 +609,37 @@ impl Engine {
                 u += ck * ramp.wheel(dt);
                 w += ck * ramp.rail(dt);
             }
-            let x = (t / tau).min((n - 1) as f64);
-            let j = (x as usize).min(n - 2);
-            let frac = x - j as f64;
-            let z = z_m[j] + frac * (z_m[j + 1] - z_m[j]) - z_m[0];
             h.t_s.push(t);
             h.force_n.push(f);
             h.wheel_m.push(u);
             h.rail_m.push(w);
-            h.excitation_m.push(z);
+            h.excitation_m.push(excitation_at(z_m, tau, t));
         }
         Ok(h)
     }
+}
+
+impl TimeHistory {
+    /// Empty histories with room for `points` instants.
+    pub(crate) fn with_capacity(points: usize) -> Self {
+        Self {
+            t_s: Vec::with_capacity(points),
+            force_n: Vec::with_capacity(points),
+            wheel_m: Vec::with_capacity(points),
+            rail_m: Vec::with_capacity(points),
+            excitation_m: Vec::with_capacity(points),
+        }
+    }
+}
+
+/// The excitation z(t) − z_0 at time `t` (s): heights `z_m` (at least 2) interpolated linearly
+/// between sample instants kτ (Eqs. 30–32), the last height held after the record.
+pub(crate) fn excitation_at(z_m: &[f64], tau: f64, t: f64) -> f64 {
+    let n = z_m.len();
+    let x = (t / tau).clamp(0.0, (n - 1) as f64);
+    let j = (x as usize).min(n - 2);
+    let frac = x - j as f64;
+    z_m[j] + frac * (z_m[j + 1] - z_m[j]) - z_m[0]
 }
 
 /// Changes of the excitation rate at each sample instant, c_k = V(θ_k − θ_{k−1}) (m/s),
@@ -699,7 +765,8 @@ fn force_at(ramp: &RampResponse, kinks: &[f64], tau: f64, t: f64) -> f64 {
 }
 
 /// Max and min of F over [0, Nτ] from the grid: cubic Hermite on each sub-step, then the
-/// interior candidates re-evaluated exactly.
+/// interior candidates re-evaluated exactly; and the time F < −`q_n` (linear between grid
+/// points: sub-steps of at most [`MAX_SUBSTEP_S`] against losses of milliseconds).
 #[allow(clippy::too_many_arguments)]
 fn extremes(
     kernel: &Kernel,
@@ -710,6 +777,7 @@ fn extremes(
     der: &[f64],
     stride: usize,
     intervals: usize,
+    q_n: f64,
 ) -> ForceSummary {
     let q = kernel.q;
     let tau = kernel.tau;
@@ -743,6 +811,7 @@ fn extremes(
         }
     }
     let (grid_max, grid_min) = (max, min);
+    let mut below_s = 0.0;
     // Cubic Hermite pieces between consecutive grid points. An interior extreme of a piece
     // lies within (4/27)·h·(|m_a| + |m_b|) of its end values: most pieces are skipped.
     for j in 0..intervals {
@@ -762,6 +831,7 @@ fn extremes(
             } else {
                 der[ib] - v * dtheta[j + 1] * kh
             };
+            below_s += h * fraction_below(fa + q_n, fb + q_n);
             let reach = 0.15 * h * (ma.abs() + mb.abs());
             if fa.max(fb) + reach <= max.value && fa.min(fb) - reach >= min.value {
                 continue;
@@ -814,6 +884,17 @@ fn extremes(
         min_n: min.value,
         time_of_min_s: min.t,
         time_of_max_abs_s,
+        contact_loss_s: below_s,
+    }
+}
+
+/// Share of a step where a quantity varying linearly from `a` to `b` is negative.
+pub(crate) fn fraction_below(a: f64, b: f64) -> f64 {
+    match (a < 0.0, b < 0.0) {
+        (true, true) => 1.0,
+        (false, false) => 0.0,
+        (true, false) => a / (a - b),
+        (false, true) => b / (b - a),
     }
 }
 

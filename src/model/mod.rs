@@ -1,11 +1,14 @@
 //! The wheel–rail interaction model of Steenbergen (2008), Sections 2–6: parameters,
 //! transfer functions, Bromwich inversion and the force summary. Pure: no I/O.
 
+mod contact;
 mod engine;
+mod hertz;
 mod params;
 mod response;
 mod transfer;
 
+pub use contact::{linear_is_valid, ContactChoice, ContactModel};
 pub use engine::{
     low_frequency_peak_hz, pulse_force_spectrum, snap_interval_m, CacheUsage, Direction, Engine,
     ForceSummary, KernelCache, ModelError, TimeHistory, DEFAULT_KERNEL_CACHE_BYTES,

@@ -2,7 +2,7 @@
 
 use super::{decode_heights, encode_heights, StoreError};
 use crate::geometry::{check_quality, Profile, QualityWarning};
-use crate::model::{ModelParams, TrackParams, VehicleParams};
+use crate::model::{ContactChoice, ModelParams, TrackParams, VehicleParams};
 use serde::Serialize;
 use sqlx::sqlite::{SqliteTypeInfo, SqliteValueRef};
 use sqlx::{QueryBuilder, Sqlite, SqliteConnection, SqlitePool};
@@ -228,6 +228,8 @@ pub struct ComputeInput {
     pub line_speed_kmh: f64,
     /// The section's model parameters.
     pub params: ModelParams,
+    /// The section's contact law; `None` = the service's default.
+    pub contact_model: Option<ContactChoice>,
 }
 
 #[derive(sqlx::FromRow)]
@@ -240,6 +242,7 @@ struct ComputeRow {
     line_speed_kmh: f64,
     vehicle: String,
     track: String,
+    contact_model: Option<ContactChoice>,
 }
 
 impl TryFrom<ComputeRow> for ComputeInput {
@@ -257,6 +260,7 @@ impl TryFrom<ComputeRow> for ComputeInput {
             sample_interval_mm: r.sample_interval_mm,
             line_speed_kmh: r.line_speed_kmh,
             params: ModelParams { vehicle, track },
+            contact_model: r.contact_model,
         })
     }
 }
@@ -270,7 +274,7 @@ pub async fn load_for_compute(
     for chunk in ids.chunks(IN_CHUNK) {
         let mut qb = QueryBuilder::<Sqlite>::new(
             "SELECT m.measurement_id, m.section_id, m.x0_mm, m.sample_interval_mm, m.heights_mm, \
-             s.line_speed_kmh, s.vehicle, s.track \
+             s.line_speed_kmh, s.vehicle, s.track, s.contact_model \
              FROM measurements m JOIN sections s ON s.section_id = m.section_id \
              WHERE m.measurement_id IN (",
         );
@@ -295,7 +299,7 @@ pub async fn load_one_for_compute(
 ) -> Result<Option<ComputeInput>, StoreError> {
     let row: Option<ComputeRow> = sqlx::query_as(
         "SELECT m.measurement_id, m.section_id, m.x0_mm, m.sample_interval_mm, m.heights_mm, \
-         s.line_speed_kmh, s.vehicle, s.track \
+         s.line_speed_kmh, s.vehicle, s.track, s.contact_model \
          FROM measurements m JOIN sections s ON s.section_id = m.section_id \
          WHERE m.measurement_id = ?",
     )

@@ -3,6 +3,7 @@
 //! The schema is documented at the top of `migrations/0001_init.sql`; column names equal
 //! the JSON field names of the API. Runtime-checked `sqlx::query*` only (no `query!` macros).
 
+mod contact;
 pub mod measurements;
 pub mod population;
 pub mod queue;

@@ -42,6 +42,29 @@ pub struct Population {
     pub pivoted: bool,
     /// True when loaded from the compact form (`measurement_forces`).
     pub compact: bool,
+    /// Welds whose measurement has a result at its line speed (either direction) made with the
+    /// nonlinear Hertz contact (migration 0007).
+    pub nonlinear_welds: usize,
+    /// Welds whose measurement has any result made with the nonlinear Hertz contact.
+    pub nonlinear_welds_any_speed: usize,
+}
+
+/// Which results of one measurement were made with the nonlinear Hertz contact (the
+/// `nonlinear_*` columns of `measurement_forces`, migration 0007).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Nonlinear {
+    /// A result at the measurement's line speed, either direction.
+    pub line_speed: bool,
+    /// Any result.
+    pub any_speed: bool,
+}
+
+impl Nonlinear {
+    /// Adds one result at `at_line_speed` made with Hertz (`hertz`) or not.
+    pub fn add(&mut self, hertz: bool, at_line_speed: bool) {
+        self.any_speed |= hertz;
+        self.line_speed |= hertz && at_line_speed;
+    }
 }
 
 /// Pushes `<column> IN (?, ?, ...)` binding every id.
@@ -69,7 +92,7 @@ fn push_filter(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
 }
 
 /// The latest measurement per weld (weld = section + weld id) within the filter, as
-/// `latest(mid, measurement_id, inc, computed)`: the one with the largest `measured_at`, ties
+/// `latest(mid, measurement_id, inc, computed, lsp)` (`lsp`: the line speed of its results): the one with the largest `measured_at`, ties
 /// broken by the largest `measurement_id` (the order of the weld list). `NOT EXISTS` on the
 /// (section_id, weld_id, measured_at) index is faster here than a window function.
 fn push_latest_cte(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
@@ -77,7 +100,7 @@ fn push_latest_cte(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
     qb.push(
         "
             SELECT m.rowid AS mid, m.measurement_id, m.max_abs_inclination_mrad AS inc,
-                   m.computed_at IS NOT NULL AS computed
+                   m.computed_at IS NOT NULL AS computed, m.line_speed_kmh AS lsp
             FROM measurements m",
     );
     push_filter(qb, f);
@@ -106,7 +129,8 @@ pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population,
     let mut qb = QueryBuilder::<Sqlite>::new("");
     push_latest_cte(&mut qb, f);
     qb.push(
-        "SELECT l.mid, l.inc, l.computed, r.speed_kmh, r.direction = 'forward' AS fwd, r.max_abs_force_kn
+        "SELECT l.mid, l.inc, l.computed, r.speed_kmh, r.direction = 'forward' AS fwd, r.max_abs_force_kn,
+                r.contact_model = 'hertz', r.speed_kmh = l.lsp
          FROM latest l LEFT JOIN results r ON r.measurement_id = l.measurement_id",
     );
     let mut rows = qb.build().fetch(pool);
@@ -114,12 +138,14 @@ pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population,
     let mut index: HashMap<i64, usize> = HashMap::new();
     let mut pending = 0usize;
     let mut records: Vec<(usize, f64, bool, f64)> = Vec::new();
+    let mut nonlinear: Vec<Nonlinear> = Vec::new();
     while let Some(row) = rows.try_next().await? {
         let mid: i64 = row.try_get(0)?;
         let i = match index.get(&mid) {
             Some(&i) => i,
             None => {
                 inc.push(row.try_get::<f64, _>(1)?);
+                nonlinear.push(Nonlinear::default());
                 if !row.try_get::<bool, _>(2)? {
                     pending += 1;
                 }
@@ -133,6 +159,10 @@ pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population,
             row.try_get::<Option<f64>, _>(5)?,
         ) {
             records.push((i, speed, fwd, force));
+            nonlinear[i].add(
+                row.try_get::<Option<bool>, _>(6)?.unwrap_or(false),
+                row.try_get::<Option<bool>, _>(7)?.unwrap_or(false),
+            );
         }
     }
     drop(rows);
@@ -173,6 +203,8 @@ pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population,
         stale,
         pivoted: false,
         compact: false,
+        nonlinear_welds: nonlinear.iter().filter(|n| n.line_speed).count(),
+        nonlinear_welds_any_speed: nonlinear.iter().filter(|n| n.any_speed).count(),
     })
 }
 
@@ -211,7 +243,10 @@ pub async fn load_with_speeds(
     push_latest_cte(&mut qb, f);
     qb.push(
         "SELECT l.mid, l.inc, l.computed,
-                (SELECT COUNT(*) FROM results r WHERE r.measurement_id = l.measurement_id)",
+                (SELECT COUNT(*) FROM results r WHERE r.measurement_id = l.measurement_id),
+                (SELECT COALESCE(MAX(r.contact_model = 'hertz' AND r.speed_kmh = l.lsp), 0)
+                        + 2 * COALESCE(MAX(r.contact_model = 'hertz'), 0)
+                   FROM results r WHERE r.measurement_id = l.measurement_id)",
     );
     for v in &speeds {
         for dir in ["forward", "reverse"] {
@@ -230,11 +265,12 @@ pub async fn load_with_speeds(
     let k = speeds.len();
     let mut welds: Vec<(i64, f64, Vec<Option<f64>>)> = Vec::new();
     let mut pending = 0usize;
+    let (mut nonlinear_line, mut nonlinear_any) = (0usize, 0usize);
     while let Some(row) = rows.try_next().await? {
         let stored: i64 = row.try_get(3)?;
         let mut forces = Vec::with_capacity(2 * k);
         for c in 0..2 * k {
-            forces.push(row.try_get::<Option<f64>, _>(4 + c)?);
+            forces.push(row.try_get::<Option<f64>, _>(5 + c)?);
         }
         let matched = forces.iter().filter(|x| x.is_some()).count() as i64;
         if matched != stored {
@@ -245,6 +281,10 @@ pub async fn load_with_speeds(
         if !row.try_get::<bool, _>(2)? {
             pending += 1;
         }
+        // Bit 0: a Hertz result at the line speed; bit 1: a Hertz result at any speed.
+        let flags: i64 = row.try_get(4)?;
+        nonlinear_line += usize::from(flags & 1 != 0);
+        nonlinear_any += usize::from(flags & 2 != 0);
         welds.push((row.try_get(0)?, row.try_get(1)?, forces));
     }
     drop(rows);
@@ -286,6 +326,8 @@ pub async fn load_with_speeds(
         stale,
         pivoted: true,
         compact: false,
+        nonlinear_welds: nonlinear_line,
+        nonlinear_welds_any_speed: nonlinear_any,
     })
 }
 
@@ -440,29 +482,33 @@ pub async fn write_compact_forces<'a>(
     ids.dedup();
     for chunk in ids.chunks(COMPACT_CHUNK) {
         let mut qb = QueryBuilder::<Sqlite>::new(
-            "SELECT measurement_id, speed_kmh, direction = 'forward', max_abs_force_kn \
-             FROM results WHERE measurement_id IN (",
+            "SELECT r.measurement_id, r.speed_kmh, r.direction = 'forward', r.max_abs_force_kn, \
+             r.contact_model = 'hertz', r.speed_kmh IS m.line_speed_kmh \
+             FROM results r JOIN measurements m ON m.measurement_id = r.measurement_id \
+             WHERE r.measurement_id IN (",
         );
         let mut sep = qb.separated(", ");
         for id in chunk {
             sep.push_bind(*id);
         }
-        qb.push(") ORDER BY measurement_id, speed_kmh, direction");
-        let rows: Vec<(String, f64, bool, f64)> = qb.build_query_as().fetch_all(&mut *conn).await?;
-        let mut by_id: HashMap<&str, Vec<CompactForce>> =
-            chunk.iter().map(|id| (*id, Vec::new())).collect();
-        for (id, speed, forward, force) in &rows {
-            if let Some(v) = by_id.get_mut(id.as_str()) {
+        qb.push(") ORDER BY r.measurement_id, r.speed_kmh, r.direction");
+        let rows: Vec<(String, f64, bool, f64, bool, bool)> =
+            qb.build_query_as().fetch_all(&mut *conn).await?;
+        let mut by_id: HashMap<&str, (Vec<CompactForce>, Nonlinear)> = chunk
+            .iter()
+            .map(|id| (*id, (Vec::new(), Nonlinear::default())))
+            .collect();
+        for (id, speed, forward, force, hertz, at_line) in &rows {
+            if let Some((v, n)) = by_id.get_mut(id.as_str()) {
                 v.push((*speed, *forward, *force));
+                n.add(*hertz, *at_line);
             }
         }
-        let blobs: Vec<(&str, Vec<u8>)> = chunk
+        let blobs: Vec<(&str, Vec<u8>, Nonlinear)> = chunk
             .iter()
-            .map(|id| {
-                (
-                    *id,
-                    by_id.get(id).map(|v| encode_forces(v)).unwrap_or_default(),
-                )
+            .map(|id| match by_id.get(id) {
+                Some((v, n)) => (*id, encode_forces(v), *n),
+                None => (*id, Vec::new(), Nonlinear::default()),
             })
             .collect();
         upsert_compact_forces(conn, &blobs).await?;
@@ -470,23 +516,27 @@ pub async fn write_compact_forces<'a>(
     Ok(())
 }
 
-/// Upserts the compact forces `blobs` (measurement id, encoded forces) with the measurement's
-/// metadata in one statement; ids must be distinct (one upsert may not touch a row twice).
+/// Upserts the compact forces `blobs` (measurement id, encoded forces, which results were
+/// nonlinear) with the measurement's metadata in one statement; ids must be distinct (one
+/// upsert may not touch a row twice).
 pub(crate) async fn upsert_compact_forces(
     conn: &mut SqliteConnection,
-    blobs: &[(&str, Vec<u8>)],
+    blobs: &[(&str, Vec<u8>, Nonlinear)],
 ) -> Result<(), StoreError> {
     if blobs.is_empty() {
         return Ok(());
     }
     let mut qb = QueryBuilder::<Sqlite>::new(
         "INSERT INTO measurement_forces (measurement_id, section_id, weld_id, measured_at, \
-         max_abs_inclination_mrad, forces) \
+         max_abs_inclination_mrad, forces, nonlinear_line_speed, nonlinear_any_speed) \
          SELECT m.measurement_id, m.section_id, m.weld_id, m.measured_at, \
-         m.max_abs_inclination_mrad, v.column2 FROM (",
+         m.max_abs_inclination_mrad, v.column2, v.column3, v.column4 FROM (",
     );
-    qb.push_values(blobs, |mut b, (id, blob)| {
-        b.push_bind(*id).push_bind(blob.as_slice());
+    qb.push_values(blobs, |mut b, (id, blob, n)| {
+        b.push_bind(*id)
+            .push_bind(blob.as_slice())
+            .push_bind(n.line_speed)
+            .push_bind(n.any_speed);
     });
     // `WHERE true`: an upsert's SELECT with a join needs a WHERE to parse unambiguously.
     qb.push(
@@ -494,7 +544,8 @@ pub(crate) async fn upsert_compact_forces(
          ON CONFLICT (measurement_id) DO UPDATE SET section_id = excluded.section_id, \
          weld_id = excluded.weld_id, measured_at = excluded.measured_at, \
          max_abs_inclination_mrad = excluded.max_abs_inclination_mrad, \
-         forces = excluded.forces",
+         forces = excluded.forces, nonlinear_line_speed = excluded.nonlinear_line_speed, \
+         nonlinear_any_speed = excluded.nonlinear_any_speed",
     );
     qb.build().execute(&mut *conn).await?;
     Ok(())
@@ -522,12 +573,14 @@ pub async fn backfill_compact_forces(pool: &SqlitePool) -> Result<usize, StoreEr
     Ok(ids.len())
 }
 
-/// One weld as scanned: measurement rowid, inclination, pending, its range in the forces.
+/// One weld as scanned: measurement rowid, inclination, pending, its range in the forces,
+/// which of its results were nonlinear.
 struct ScannedWeld {
     rowid: i64,
     inc: f64,
     pending: bool,
     forces: std::ops::Range<usize>,
+    nonlinear: Nonlinear,
 }
 
 /// What [`raw::scan`] reads: the latest measurement of every weld and the forces of all.
@@ -610,9 +663,12 @@ fn assemble(s: Scanned) -> Population {
     let mut index: HashMap<u64, usize> = HashMap::new();
     let mut inc = Vec::with_capacity(n);
     let mut pending = 0usize;
+    let (mut nonlinear_line, mut nonlinear_any) = (0usize, 0usize);
     for (i, w) in welds.iter().enumerate() {
         inc.push(w.inc);
         pending += usize::from(w.pending);
+        nonlinear_line += usize::from(w.nonlinear.line_speed);
+        nonlinear_any += usize::from(w.nonlinear.any_speed);
         // Every weld stores the same speeds in the same order: try the next column first.
         let mut hint = 0usize;
         for &(speed, forward, force) in &s.forces[w.forces.clone()] {
@@ -650,12 +706,16 @@ fn assemble(s: Scanned) -> Population {
         stale: 0,
         pivoted: true,
         compact: true,
+        nonlinear_welds: nonlinear_line,
+        nonlinear_welds_any_speed: nonlinear_any,
     }
 }
 
 /// Statement stepping through the SQLite C API on a connection locked out of sqlx.
 mod raw {
-    use super::{decode_into, filter_sql, PopulationFilter, Scanned, ScannedWeld, StoreError};
+    use super::{
+        decode_into, filter_sql, Nonlinear, PopulationFilter, Scanned, ScannedWeld, StoreError,
+    };
     use libsqlite3_sys as ffi;
     use sqlx::sqlite::LockedSqliteHandle;
     use std::ffi::{c_int, CStr};
@@ -784,6 +844,7 @@ mod raw {
         computed: bool,
         has_forces: bool,
         forces_start: usize,
+        nonlinear: Nonlinear,
     }
 
     /// Records the weld of `cur`; false when its latest measurement is computed but has no
@@ -797,6 +858,7 @@ mod raw {
             inc: cur.inc,
             pending: !cur.computed,
             forces: cur.forces_start..out.forces.len(),
+            nonlinear: cur.nonlinear,
         });
         true
     }
@@ -827,7 +889,10 @@ mod raw {
         )?;
         let mut b = Stmt::prepare(
             db,
-            &format!("SELECT measurement_id, forces FROM measurement_forces{filter}{ORDER}"),
+            &format!(
+                "SELECT measurement_id, forces, nonlinear_line_speed, nonlinear_any_speed \
+                 FROM measurement_forces{filter}{ORDER}"
+            ),
             &binds,
         )?;
         let mut out = Scanned::default();
@@ -857,8 +922,13 @@ mod raw {
             c.inc = a.double(4);
             c.computed = a.int64(5) != 0;
             c.has_forces = b_row && b.bytes(0) == a.bytes(2);
+            c.nonlinear = Nonlinear::default();
             if c.has_forces {
                 decode_into(b.bytes(1), &mut out.forces)?;
+                c.nonlinear = Nonlinear {
+                    line_speed: b.int64(2) != 0,
+                    any_speed: b.int64(3) != 0,
+                };
                 b_row = b.step()?;
             }
         }

@@ -2,11 +2,11 @@
 
 use super::StoreError;
 use crate::analysis::{SpeedResult, WeldAnalysis};
-use crate::model::Direction;
+use crate::model::{ContactModel, Direction};
 use sqlx::{QueryBuilder, Sqlite, SqliteConnection};
 use std::collections::HashMap;
 
-/// Rows per multi-row upsert (13 columns each).
+/// Rows per multi-row upsert (15 columns each).
 const UPSERT_CHUNK: usize = 200;
 
 /// The stored name of a direction (equal to its JSON form).
@@ -126,7 +126,7 @@ pub async fn write(
         let mut qb = QueryBuilder::<Sqlite>::new(
             "INSERT INTO results (measurement_id, speed_kmh, direction, max_force_kn, min_force_kn, \
              max_abs_force_kn, time_of_max_ms, position_of_max_mm, daf, contact_loss, \
-             outside_linear_range, qi, computed_at) ",
+             outside_linear_range, qi, contact_model, contact_loss_ms, computed_at) ",
         );
         qb.push_values(chunk, |mut b, (id, r)| {
             b.push_bind(*id)
@@ -141,6 +141,8 @@ pub async fn write(
                 .push_bind(r.contact_loss)
                 .push_bind(r.outside_linear_range)
                 .push_bind(r.qi)
+                .push_bind(r.contact_model.as_str())
+                .push_bind(r.contact_loss_ms)
                 .push_bind(computed_at);
         });
         qb.push(
@@ -149,7 +151,8 @@ pub async fn write(
              max_abs_force_kn = excluded.max_abs_force_kn, time_of_max_ms = excluded.time_of_max_ms, \
              position_of_max_mm = excluded.position_of_max_mm, daf = excluded.daf, \
              contact_loss = excluded.contact_loss, outside_linear_range = excluded.outside_linear_range, \
-             qi = excluded.qi, computed_at = excluded.computed_at",
+             qi = excluded.qi, contact_model = excluded.contact_model, \
+             contact_loss_ms = excluded.contact_loss_ms, computed_at = excluded.computed_at",
         );
         qb.build().execute(&mut *conn).await?;
     }
@@ -182,6 +185,19 @@ pub fn compact_forces(c: &Computed) -> Vec<super::population::CompactForce> {
     v
 }
 
+/// Which results of one measurement were made with the nonlinear Hertz contact, as
+/// [`super::population::write_compact_forces`] derives it from the stored rows.
+pub fn nonlinear(c: &Computed) -> super::population::Nonlinear {
+    let mut n = super::population::Nonlinear::default();
+    for r in &c.analysis.results {
+        n.add(
+            r.contact_model == ContactModel::Hertz,
+            r.speed_kmh == c.line_speed_kmh,
+        );
+    }
+    n
+}
+
 /// Upserts the compact form of `items` from memory, on the transaction that has just
 /// written their results. The same rows as [`super::population::write_compact_forces`]
 /// writes by reading those results back (a test checks they agree), without the read: it
@@ -190,13 +206,14 @@ async fn write_compact(conn: &mut SqliteConnection, items: &[&Computed]) -> Resu
     // One upsert may not touch a row twice; the caller writes each measurement once, but
     // keep the guarantee local.
     let mut seen = std::collections::HashSet::new();
-    let blobs: Vec<(&str, Vec<u8>)> = items
+    let blobs: Vec<(&str, Vec<u8>, super::population::Nonlinear)> = items
         .iter()
         .filter(|c| seen.insert(c.measurement_id.as_str()))
         .map(|c| {
             (
                 c.measurement_id.as_str(),
                 super::population::encode_forces(&compact_forces(c)),
+                nonlinear(c),
             )
         })
         .collect();
@@ -219,6 +236,8 @@ struct ResultRow {
     contact_loss: bool,
     outside_linear_range: bool,
     qi: f64,
+    contact_model: ContactModel,
+    contact_loss_ms: f64,
 }
 
 /// The stored results of one measurement, by speed then forward before reverse.
@@ -228,8 +247,8 @@ pub async fn for_measurement<'e, E: sqlx::Executor<'e, Database = Sqlite>>(
 ) -> Result<Vec<SpeedResult>, StoreError> {
     let rows: Vec<ResultRow> = sqlx::query_as(
         "SELECT speed_kmh, direction, max_force_kn, min_force_kn, max_abs_force_kn, time_of_max_ms, \
-         position_of_max_mm, daf, contact_loss, outside_linear_range, qi \
-         FROM results WHERE measurement_id = ? ORDER BY speed_kmh, direction",
+         position_of_max_mm, daf, contact_loss, outside_linear_range, qi, contact_model, \
+         contact_loss_ms FROM results WHERE measurement_id = ? ORDER BY speed_kmh, direction",
     )
     .bind(measurement_id)
     .fetch_all(db)
@@ -249,6 +268,8 @@ pub async fn for_measurement<'e, E: sqlx::Executor<'e, Database = Sqlite>>(
                 daf: r.daf,
                 contact_loss: r.contact_loss,
                 outside_linear_range: r.outside_linear_range,
+                contact_model: r.contact_model,
+                contact_loss_ms: r.contact_loss_ms,
                 qi: r.qi,
             })
         })

@@ -1,7 +1,7 @@
 //! Track sections and their model parameters.
 
 use super::StoreError;
-use crate::model::{ModelParams, TrackParams, VehicleParams};
+use crate::model::{ContactChoice, ModelParams, TrackParams, VehicleParams};
 use serde::{Deserialize, Serialize};
 use sqlx::{Executor, Sqlite, SqliteConnection, SqlitePool};
 
@@ -20,6 +20,9 @@ pub struct Section {
     pub vehicle: VehicleParams,
     /// Effective track parameters (SI).
     pub track: TrackParams,
+    /// The section's contact law (`linear`, `hertz`, `auto`); `None` = the service's default
+    /// (`serve --contact`).
+    pub contact_model: Option<ContactChoice>,
     /// When the section was created (UTC RFC 3339).
     pub created_at: String,
     /// When it was last changed (UTC RFC 3339).
@@ -44,6 +47,7 @@ struct SectionRow {
     rail: String,
     vehicle: String,
     track: String,
+    contact_model: Option<ContactChoice>,
     created_at: String,
     updated_at: String,
 }
@@ -62,6 +66,7 @@ impl TryFrom<SectionRow> for Section {
             rail: r.rail,
             vehicle,
             track,
+            contact_model: r.contact_model,
             created_at: r.created_at,
             updated_at: r.updated_at,
         })
@@ -69,7 +74,7 @@ impl TryFrom<SectionRow> for Section {
 }
 
 const COLUMNS: &str =
-    "section_id, name, line_speed_kmh, rail, vehicle, track, created_at, updated_at";
+    "section_id, name, line_speed_kmh, rail, vehicle, track, contact_model, created_at, updated_at";
 
 fn json(v: &impl Serialize) -> Result<String, StoreError> {
     serde_json::to_string(v).map_err(|e| StoreError::Corrupt(e.to_string()))
@@ -81,8 +86,9 @@ pub async fn insert<'e, E: Executor<'e, Database = Sqlite>>(
     s: &Section,
 ) -> Result<bool, StoreError> {
     let r = sqlx::query(
-        "INSERT INTO sections (section_id, name, line_speed_kmh, rail, vehicle, track, created_at, updated_at)
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (section_id) DO NOTHING",
+        "INSERT INTO sections (section_id, name, line_speed_kmh, rail, vehicle, track, contact_model,
+                               created_at, updated_at)
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (section_id) DO NOTHING",
     )
     .bind(&s.section_id)
     .bind(&s.name)
@@ -90,6 +96,7 @@ pub async fn insert<'e, E: Executor<'e, Database = Sqlite>>(
     .bind(&s.rail)
     .bind(json(&s.vehicle)?)
     .bind(json(&s.track)?)
+    .bind(s.contact_model.map(ContactChoice::as_str))
     .bind(&s.created_at)
     .bind(&s.updated_at)
     .execute(db)
@@ -102,7 +109,8 @@ pub async fn insert<'e, E: Executor<'e, Database = Sqlite>>(
 /// re-computation writes results at the new speed).
 pub async fn update(conn: &mut SqliteConnection, s: &Section) -> Result<(), StoreError> {
     sqlx::query(
-        "UPDATE sections SET name = ?, line_speed_kmh = ?, rail = ?, vehicle = ?, track = ?, updated_at = ?
+        "UPDATE sections SET name = ?, line_speed_kmh = ?, rail = ?, vehicle = ?, track = ?,
+                contact_model = ?, updated_at = ?
          WHERE section_id = ?",
     )
     .bind(&s.name)
@@ -110,6 +118,7 @@ pub async fn update(conn: &mut SqliteConnection, s: &Section) -> Result<(), Stor
     .bind(&s.rail)
     .bind(json(&s.vehicle)?)
     .bind(json(&s.track)?)
+    .bind(s.contact_model.map(ContactChoice::as_str))
     .bind(&s.updated_at)
     .bind(&s.section_id)
     .execute(&mut *conn)

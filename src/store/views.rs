@@ -5,6 +5,7 @@
 //! (migration 0004, maintained by `store::welds`), as the maintenance list reads it.
 
 use super::StoreError;
+use crate::model::ContactModel;
 use serde::Serialize;
 use sqlx::{QueryBuilder, Sqlite, SqlitePool};
 use std::collections::HashMap;
@@ -124,6 +125,10 @@ pub struct WorstWeld {
     pub contact_loss: bool,
     /// DAF above 2 at the line speed (either direction).
     pub outside_linear_range: bool,
+    /// The contact law that produced `max_abs_force_kn` (the direction with the larger force).
+    pub contact_model: ContactModel,
+    /// The longer time without contact of the two directions at the line speed (ms).
+    pub contact_loss_ms: f64,
 }
 
 /// The `limit` welds with the largest force at their section's line speed, network-wide or
@@ -140,7 +145,9 @@ pub async fn worst_welds(
                 w.qi, w.contact_loss,
                 (SELECT MAX(r.outside_linear_range) FROM results r
                   WHERE r.measurement_id = w.measurement_id AND r.speed_kmh = w.line_speed_kmh)
-                  AS outside_linear_range
+                  AS outside_linear_range,
+                COALESCE(w.contact_model, 'linear') AS contact_model,
+                COALESCE(w.contact_loss_ms, 0) AS contact_loss_ms
          FROM welds w
          WHERE (?1 IS NULL OR w.section_id = ?1) AND w.max_abs_force_kn IS NOT NULL
          ORDER BY w.max_abs_force_kn DESC, w.weld_id LIMIT ?2",
@@ -317,6 +324,10 @@ pub struct ExportResult {
     pub outside_linear_range: bool,
     /// QI.
     pub qi: f64,
+    /// The contact law that produced the result.
+    pub contact_model: ContactModel,
+    /// Time without contact (ms).
+    pub contact_loss_ms: f64,
 }
 
 /// One page of an export: measurements in key order and their results by measurement id.
@@ -364,8 +375,8 @@ pub async fn export_page(
     for chunk in ids.chunks(IN_CHUNK) {
         let mut qb = QueryBuilder::<Sqlite>::new(
             "SELECT measurement_id, speed_kmh, direction, max_force_kn, min_force_kn, max_abs_force_kn, \
-             position_of_max_mm, daf, contact_loss, outside_linear_range, qi \
-             FROM results WHERE measurement_id IN (",
+             position_of_max_mm, daf, contact_loss, outside_linear_range, qi, contact_model, \
+             contact_loss_ms FROM results WHERE measurement_id IN (",
         );
         let mut sep = qb.separated(", ");
         for id in chunk {

@@ -2,6 +2,7 @@
 //! results at one speed, filtered, sorted worst first and paginated.
 
 use super::StoreError;
+use crate::model::ContactModel;
 use serde::Serialize;
 use sqlx::{QueryBuilder, Sqlite, SqliteConnection, SqlitePool};
 use std::collections::BTreeSet;
@@ -99,6 +100,12 @@ pub struct WeldRow {
     pub qi: Option<f64>,
     /// Contact loss at the speed in either direction; null until computed.
     pub contact_loss: Option<bool>,
+    /// The contact law that produced `max_abs_force_kn` (the result of the direction with the
+    /// larger force): `linear` or `hertz`; null until computed.
+    pub contact_model: Option<ContactModel>,
+    /// The longer time without contact of the two directions at the speed (ms); null until
+    /// computed.
+    pub contact_loss_ms: Option<f64>,
     /// When the results were computed; null while queued.
     pub computed_at: Option<String>,
     /// Data-quality warnings of the latest measurement; null while not checked (migration 0006).
@@ -109,6 +116,18 @@ pub struct WeldRow {
     pub stale: bool,
 }
 
+/// The contact law of the largest `max_abs_force_kn` among the results `r` of one group (the
+/// law that made the listed force): `hertz` when a Hertz result reaches the maximum (ties go to
+/// Hertz), `linear` when there are results and none does, NULL without results. Aggregates
+/// only, no lookup per row. A macro so that `concat!` can put it into the statements below.
+macro_rules! argmax_contact_model {
+    () => {
+        "CASE WHEN MAX(CASE WHEN r.contact_model = 'hertz' THEN r.max_abs_force_kn END) \
+         >= MAX(r.max_abs_force_kn) THEN 'hertz' \
+         WHEN COUNT(r.max_abs_force_kn) > 0 THEN 'linear' END"
+    };
+}
+
 /// The derivation of `welds` rows (migration 0004) for the keys `k(section_id, weld_id)`
 /// given by the `WITH` prefix the caller puts in front: the current measurement of each weld
 /// (largest `measured_at`, ties by largest `measurement_id`), its count, and its results at
@@ -117,11 +136,12 @@ pub struct WeldRow {
 /// per weld"; every write to measurements, results or a section's line speed runs it in that
 /// write's transaction (a change of the section's fingerprint alone updates `stale` in
 /// `store::staleness::set_section_fingerprint`).
-const REFRESH: &str = "
+const REFRESH: &str = concat!(
+    "
     INSERT INTO welds (section_id, weld_id, measurement_id, measured_at, position_km, rail_side,
                        measurement_count, max_abs_inclination_mrad, max_abs_inclination_25mm_mrad,
                        computed_at, line_speed_kmh, max_abs_force_kn, daf, qi, contact_loss,
-                       warnings_count, model_fingerprint, stale)
+                       warnings_count, model_fingerprint, stale, contact_model, contact_loss_ms)
     SELECT m.section_id, m.weld_id, m.measurement_id, m.measured_at, m.position_km, m.rail_side,
            (SELECT COUNT(*) FROM measurements c
              WHERE c.section_id = m.section_id AND c.weld_id = m.weld_id),
@@ -129,7 +149,10 @@ const REFRESH: &str = "
            s.line_speed_kmh, MAX(r.max_abs_force_kn), MAX(r.daf), MAX(r.qi), MAX(r.contact_loss),
            json_array_length(m.warnings), m.model_fingerprint,
            m.computed_at IS NOT NULL AND s.model_fingerprint IS NOT NULL
-             AND m.model_fingerprint IS NOT s.model_fingerprint
+             AND m.model_fingerprint IS NOT s.model_fingerprint,
+           ",
+    argmax_contact_model!(),
+    ", MAX(r.contact_loss_ms)
     FROM k
     JOIN measurements m ON m.measurement_id = (
         SELECT x.measurement_id FROM measurements x
@@ -148,7 +171,9 @@ const REFRESH: &str = "
         computed_at = excluded.computed_at, line_speed_kmh = excluded.line_speed_kmh,
         max_abs_force_kn = excluded.max_abs_force_kn, daf = excluded.daf, qi = excluded.qi,
         contact_loss = excluded.contact_loss, warnings_count = excluded.warnings_count,
-        model_fingerprint = excluded.model_fingerprint, stale = excluded.stale";
+        model_fingerprint = excluded.model_fingerprint, stale = excluded.stale,
+        contact_model = excluded.contact_model, contact_loss_ms = excluded.contact_loss_ms"
+);
 
 /// Welds per refresh statement (2 bound values each).
 const KEY_CHUNK: usize = 400;
@@ -217,7 +242,7 @@ pub async fn refresh_line_speed(
 /// The columns of a [`WeldRow`] in `welds`.
 const ROW_COLUMNS: &str = "weld_id, measurement_id, measured_at, position_km, rail_side, \
      measurement_count, max_abs_inclination_25mm_mrad, max_abs_force_kn, daf, qi, contact_loss, \
-     computed_at, warnings_count, stale";
+     contact_model, contact_loss_ms, computed_at, warnings_count, stale";
 
 /// One page of the weld list. At the section's line speed it reads `welds` alone, in the
 /// order of one of its indexes (the first page reads about a page of rows, whatever the
@@ -235,14 +260,17 @@ pub async fn list(pool: &SqlitePool, q: &WeldQuery) -> Result<Vec<WeldRow>, Stor
         qb.push(" FROM welds WHERE section_id = ");
         qb.push_bind(q.section_id.as_str());
     } else {
-        qb.push(
+        qb.push(concat!(
             "* FROM (SELECT w.weld_id, w.measurement_id, w.measured_at, w.position_km, \
              w.rail_side, w.measurement_count, w.max_abs_inclination_25mm_mrad, \
              MAX(r.max_abs_force_kn) AS max_abs_force_kn, MAX(r.daf) AS daf, MAX(r.qi) AS qi, \
-             MAX(r.contact_loss) AS contact_loss, w.computed_at, w.warnings_count, w.stale \
+             MAX(r.contact_loss) AS contact_loss, ",
+            argmax_contact_model!(),
+            " AS contact_model, MAX(r.contact_loss_ms) AS contact_loss_ms, \
+             w.computed_at, w.warnings_count, w.stale \
              FROM welds w LEFT JOIN results r \
              ON r.measurement_id = w.measurement_id AND r.speed_kmh = ",
-        );
+        ));
         qb.push_bind(q.speed_kmh);
         qb.push(" WHERE w.section_id = ");
         qb.push_bind(q.section_id.as_str());

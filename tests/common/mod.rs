@@ -652,6 +652,8 @@ impl LiveApp {
 
 /// The maintenance list's query before migration 0004 (src/store/welds.rs then): the
 /// reference the `welds` table is checked against (tests/welds_table.rs, benches/maintenance.rs).
+/// With the columns of migration 0007, derived independently here: the contact law of the
+/// result with the largest force (a lookup, ties to Hertz) and the longest loss time.
 pub fn old_maintenance_list_sql(col: &str, desc: bool) -> String {
     format!(
         "WITH latest AS (
@@ -665,7 +667,12 @@ pub fn old_maintenance_list_sql(col: &str, desc: bool) -> String {
             SELECT l.weld_id, l.measurement_id, l.measured_at, l.position_km, l.rail_side,
                    l.measurement_count, l.max_abs_inclination_25mm_mrad, l.computed_at,
                    l.warnings_count, MAX(r.max_abs_force_kn) AS max_abs_force_kn, MAX(r.daf) AS daf, MAX(r.qi) AS qi,
-                   MAX(r.contact_loss) AS contact_loss
+                   MAX(r.contact_loss) AS contact_loss,
+                   (SELECT x.contact_model FROM results x
+                     WHERE x.measurement_id = l.measurement_id AND x.speed_kmh = ?2
+                     ORDER BY x.max_abs_force_kn DESC, x.contact_model = 'hertz' DESC LIMIT 1)
+                     AS contact_model,
+                   MAX(r.contact_loss_ms) AS contact_loss_ms
             FROM latest l
             LEFT JOIN results r ON r.measurement_id = l.measurement_id AND r.speed_kmh = ?2
             WHERE l.rn = 1

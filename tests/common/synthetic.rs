@@ -49,6 +49,7 @@ pub async fn fill_section(
             rail: "54E1".into(),
             vehicle: VehicleParams::default(),
             track: TrackParams::default(),
+            contact_model: None,
             created_at: now.clone(),
             updated_at: now.clone(),
         },
@@ -103,6 +104,8 @@ pub async fn fill_section(
                         daf: 1.0 + f / 100.0,
                         contact_loss: f > 100.0,
                         outside_linear_range: false,
+                        contact_model: Default::default(),
+                        contact_loss_ms: 0.0,
                         qi: f / 40.0,
                     });
                 }

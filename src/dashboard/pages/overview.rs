@@ -5,7 +5,7 @@ use crate::app::statistics::StatisticsAnswer;
 use crate::app::AppError;
 use crate::app::AppState;
 use crate::dashboard::layout::{
-    cards, figure, flags, num, page, pct, qi_cell, section_href, weld_href,
+    cards, contact_cell, figure, flags, num, page, pct, qi_cell, section_href, weld_href,
 };
 use crate::dashboard::svg::{colour, Chart, LegendPos, Mark, Series};
 use crate::dashboard::{html_response, reader, PageError};
@@ -170,6 +170,10 @@ fn render(d: &OverviewData) -> Markup {
             ),
             ("QI > 1 at line speed", pct(share(qi_over))),
             ("Contact loss at line speed", pct(share(loss))),
+            (
+                "Welds needing nonlinear contact",
+                nonlinear_text(d.net.response.nonlinear_welds, d.net.response.nonlinear_welds_any_speed),
+            ),
             ("Welds with data-quality warnings", warned.to_string()),
         ]))
         h2 { "Track sections" }
@@ -177,7 +181,8 @@ fn render(d: &OverviewData) -> Markup {
         h2 id="worst" { "Worst welds" }
         p class="lead" {
             "Largest dynamic force at each section's line speed (either running direction), \
-             latest measurement."
+             latest measurement. Contact: the law that made the force — Hertz where the linear \
+             spring (Eq. 36) is not valid and the wheel may leave the rail."
         }
         (worst_table(&d.worst, true))
         h2 id="forecast" { "Forecast for the network (Section 8)" }
@@ -229,6 +234,7 @@ fn sections_table(sections: &[SectionOverview], stats: &[Arc<StatisticsAnswer>])
                         th { "Pooled γ (kN per m/s·mrad)" }
                         th { "QI > 1" }
                         th { "Contact loss" }
+                        th { "Nonlinear contact" }
                         th { "Welds with warnings" }
                     }
                 }
@@ -250,6 +256,7 @@ fn sections_table(sections: &[SectionOverview], stats: &[Arc<StatisticsAnswer>])
                             td { (pooled_gamma_text(&st.response.statistics, DirChoice::Forward)) }
                             td { (pct(sh(s.qi_over_1))) }
                             td { (pct(sh(s.contact_loss))) }
+                            td { (st.response.nonlinear_welds) }
                             @if s.welds_with_warnings > 0 {
                                 td class="bad" {
                                     a href={
@@ -263,7 +270,7 @@ fn sections_table(sections: &[SectionOverview], stats: &[Arc<StatisticsAnswer>])
                     }
                     @if sections.is_empty() {
                         tr {
-                            td class="l muted" colspan="11" {
+                            td class="l muted" colspan="12" {
                                 "No sections yet: create one with POST /api/v1/sections."
                             }
                         }
@@ -291,6 +298,7 @@ fn worst_table(worst: &[WorstWeld], with_section: bool) -> Markup {
                         th { "Max inclination (mrad)" }
                         th { "Line speed (km/h)" }
                         th { "Max |F| (kN)" }
+                        th class="l" { "Contact" }
                         th { "QI" }
                         th class="l" { "Flags" }
                     }
@@ -313,12 +321,20 @@ fn worst_table(worst: &[WorstWeld], with_section: bool) -> Markup {
                             td { (num(Some(w.max_abs_inclination_mrad), 2)) }
                             td { (num(Some(w.line_speed_kmh), 0)) }
                             td { (num(Some(w.max_abs_force_kn), 1)) }
+                            (contact_cell(Some(w.contact_model)))
                             (qi_cell(Some(w.qi)))
-                            td class="l" { (flags(w.contact_loss, w.outside_linear_range)) }
+                            td class="l" {
+                                (flags(
+                                    w.contact_loss,
+                                    w.outside_linear_range,
+                                    w.contact_model,
+                                    Some(w.contact_loss_ms),
+                                ))
+                            }
                         }
                     }
                     @if worst.is_empty() {
-                        tr { td class="l muted" colspan="11" { "No computed welds yet." } }
+                        tr { td class="l muted" colspan="12" { "No computed welds yet." } }
                     }
                 }
             }
@@ -479,6 +495,16 @@ fn forecast_density_chart(f: &Forecast) -> Markup {
     )
 }
 
+/// The count of welds that needed the nonlinear contact at the line speed, with the count at
+/// any speed when it is larger.
+pub(super) fn nonlinear_text(line_speed: usize, any_speed: usize) -> String {
+    if any_speed > line_speed {
+        format!("{line_speed} at line speed ({any_speed} at any speed)")
+    } else {
+        format!("{line_speed} at line speed")
+    }
+}
+
 fn format_prob(p: f64) -> String {
     if p <= 0.0 {
         "0".into()
@@ -492,6 +518,12 @@ fn format_prob(p: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_nonlinear_count_names_any_speed_only_when_it_differs() {
+        assert_eq!(nonlinear_text(3, 3), "3 at line speed");
+        assert_eq!(nonlinear_text(3, 7), "3 at line speed (7 at any speed)");
+    }
 
     #[test]
     fn probabilities_format() {
@@ -515,8 +547,11 @@ mod tests {
             qi: 1.2,
             contact_loss: true,
             outside_linear_range: false,
+            contact_model: crate::model::ContactModel::Hertz,
+            contact_loss_ms: 1.25,
         };
         let t = worst_table(&[w], true).into_string();
+        assert!(t.contains("flag hertz") && t.contains("for 1.25 ms"), "{t}");
         assert!(t.contains("s&lt;1&gt;") && t.contains("w/&quot;2&quot;"));
         assert!(t.contains("href=\"/dashboard/sections/s%3C1%3E/welds/w%2F%222%22\""));
         assert!(t.contains("<td class=\"bad\">1.20</td>") && t.contains("2025-01-02<"));

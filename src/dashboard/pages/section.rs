@@ -10,11 +10,12 @@ use crate::app::validate::encode_cursor;
 use crate::app::AppError;
 use crate::app::AppState;
 use crate::dashboard::layout::{
-    cards, figure, flags, num, page, qi_cell, section_href, url_encode, weld_href,
+    cards, contact_cell, figure, flags, num, page, qi_cell, section_href, url_encode, weld_href,
 };
 use crate::dashboard::svg::{colour, Chart, LegendPos, Mark, Series};
 use crate::dashboard::{html_response, reader, PageError};
 use crate::http::RequireRead;
+use crate::model::ContactChoice;
 use crate::stats::{DirectionStats, PopulationStatistics, QuantityStats};
 use crate::store;
 use crate::store::sections::Section;
@@ -40,6 +41,8 @@ struct SectionData {
     /// The section id as requested (the links use it).
     section_id: String,
     sec: Section,
+    /// The service's contact law, which the section uses when it chooses none.
+    default_contact: ContactChoice,
     /// Stored measurements and distinct welds of the section.
     n_meas: i64,
     n_welds: i64,
@@ -144,6 +147,7 @@ async fn load(
         signed_in,
         section_id,
         sec,
+        default_contact: state.compute.config.contact,
         n_meas,
         n_welds,
         n_stale,
@@ -156,6 +160,19 @@ async fn load(
         dir,
         warnings,
     })
+}
+
+/// The section's contact law in words: its own choice, or the service's default it follows.
+fn contact_choice_text(own: Option<ContactChoice>, default: ContactChoice) -> String {
+    let words = |c: ContactChoice| match c {
+        ContactChoice::Linear => "linear (Eq. 36)",
+        ContactChoice::Hertz => "nonlinear Hertz",
+        ContactChoice::Auto => "auto (linear; Hertz where the linear result is not valid)",
+    };
+    match own {
+        Some(c) => words(c).to_string(),
+        None => format!("{} — the service's default", words(default)),
+    }
 }
 
 /// Weld ids of the measurement row ids `rowids` (sorted) of a section.
@@ -218,6 +235,7 @@ fn render(d: &SectionData) -> Markup {
                 sec.track.support_summary(),
                 sec.vehicle.wheel_load_n / 1e3
             ))
+            " · contact " (contact_choice_text(sec.contact_model, d.default_contact))
         }
         @if st.welds_with_results < d.n_welds as usize {
             p class="notice" {
@@ -241,6 +259,13 @@ fn render(d: &SectionData) -> Markup {
             (
                 "Mean max |F| at line speed",
                 format!("{} kN", num(line_mean, 1)),
+            ),
+            (
+                "Welds needing nonlinear contact",
+                super::overview::nonlinear_text(
+                    d.answer.response.nonlinear_welds,
+                    d.answer.response.nonlinear_welds_any_speed,
+                ),
             ),
         ]))
         // Direction selector (works without JS; the select also submits itself with JS).
@@ -286,6 +311,16 @@ fn render(d: &SectionData) -> Markup {
         // Table 2 and the regressions.
         h2 id="statistics" { "Statistics (Table 2)" }
         (table2(st, dir))
+        p {
+            (format!(
+                "Contact: {} of {} welds with results needed the nonlinear Hertz contact at the \
+                 line speed ({} at any speed); their forces in these figures are the nonlinear \
+                 ones.",
+                d.answer.response.nonlinear_welds,
+                st.welds_with_results,
+                d.answer.response.nonlinear_welds_any_speed
+            ))
+        }
         h2 id="regression" { "Regression of force on inclination" }
         (regression_table(st, dir))
         (maintenance_list(d))
@@ -320,7 +355,8 @@ fn maintenance_list(d: &SectionData) -> Markup {
         p class="lead" {
             (format!(
                 "Welds by largest dynamic force at the line speed ({} km/h, either direction), \
-                 latest measurement, worst first. Page {}.{shown}",
+                 latest measurement, worst first (Contact: the law that made the force). \
+                 Page {}.{shown}",
                 num(Some(d.sec.line_speed_kmh), 0),
                 d.page_no + 1
             ))
@@ -343,6 +379,7 @@ fn maintenance_list(d: &SectionData) -> Markup {
                         th { "Measurements" }
                         th { "Max inclination 25 mm (mrad)" }
                         th { "Max |F| (kN)" }
+                        th class="l" { "Contact" }
                         th { "DAF" }
                         th { "QI" }
                         th class="l" { "Flags" }
@@ -362,13 +399,19 @@ fn maintenance_list(d: &SectionData) -> Markup {
                             td { (w.measurement_count) }
                             td { (num(Some(w.max_abs_inclination_25mm_mrad), 2)) }
                             td { (num(w.max_abs_force_kn, 1)) }
+                            (contact_cell(w.contact_model))
                             td { (num(w.daf, 2)) }
                             (qi_cell(w.qi))
                             td class="l" {
                                 @if w.computed_at.is_none() {
                                     span class="muted" { "queued" }
                                 } @else {
-                                    (flags(w.contact_loss.unwrap_or(false), false))
+                                    (flags(
+                                        w.contact_loss.unwrap_or(false),
+                                        false,
+                                        w.contact_model.unwrap_or_default(),
+                                        w.contact_loss_ms,
+                                    ))
                                 }
                             }
                             @match w.warnings_count {
@@ -381,7 +424,7 @@ fn maintenance_list(d: &SectionData) -> Markup {
                         }
                     }
                     @if d.list.is_empty() {
-                        tr { td class="l muted" colspan="12" { "No welds on this page." } }
+                        tr { td class="l muted" colspan="13" { "No welds on this page." } }
                     }
                 }
             }

@@ -7,13 +7,14 @@ use crate::app::history::{self, MAX_HISTORY_WORK};
 use crate::app::AppError;
 use crate::app::AppState;
 use crate::dashboard::layout::{
-    cards, figure, flags, num, page, qi_cell, section_href, url_encode, weld_href,
+    cards, contact_cell, contact_model_text, figure, flags, num, page, qi_cell, section_href,
+    url_encode, weld_href,
 };
 use crate::dashboard::svg::{colour, Chart, LegendPos, Mark, Series};
 use crate::dashboard::{html_response, reader, PageError};
 use crate::geometry::{Profile, QualityWarning, Smoothed};
 use crate::http::RequireRead;
-use crate::model::Direction;
+use crate::model::{ContactModel, Direction};
 use crate::store;
 use crate::store::measurements::MeasurementMeta;
 use crate::store::sections::Section;
@@ -237,6 +238,7 @@ fn render(d: &WeldData) -> Markup {
                 "Force range at this speed",
                 format!("{} … {} kN", num(Some(fmin), 1), num(Some(fmax), 1)),
             ),
+            ("Contact model at this speed", contact_model_text(hist.contact_model).to_string()),
         ]))
         // Selection form.
         form class="inline" method="get" action=(here) {
@@ -285,6 +287,11 @@ fn render(d: &WeldData) -> Markup {
         }
         // Results per speed.
         h2 id="results" { "Results per speed" }
+        p class="lead" {
+            "Contact model: the law that made each row's numbers. Time without contact: with \
+             Hertz the time the wheel is off the rail (the force is −Q then); with the linear \
+             spring the time its force is below −Q, where that spring is not physical."
+        }
         div class="scroll" {
             table {
                 thead {
@@ -298,6 +305,8 @@ fn render(d: &WeldData) -> Markup {
                         th { "Position of max (mm)" }
                         th { "DAF" }
                         th { "QI" }
+                        th class="l" { "Contact model" }
+                        th { "Time without contact (ms)" }
                         th class="l" { "Flags" }
                         th class="l" {}
                     }
@@ -314,7 +323,16 @@ fn render(d: &WeldData) -> Markup {
                             td { (num(Some(r.position_of_max_mm), 0)) }
                             td { (num(Some(r.daf), 2)) }
                             (qi_cell(Some(r.qi)))
-                            td class="l" { (flags(r.contact_loss, r.outside_linear_range)) }
+                            (contact_cell(Some(r.contact_model)))
+                            td { (num(Some(r.contact_loss_ms), 2)) }
+                            td class="l" {
+                                (flags(
+                                    r.contact_loss,
+                                    r.outside_linear_range,
+                                    r.contact_model,
+                                    Some(r.contact_loss_ms),
+                                ))
+                            }
                             td class="l" {
                                 a href={
                                     (here) "?measurement_id=" (enc) "&speed_kmh=" (r.speed_kmh)
@@ -324,7 +342,7 @@ fn render(d: &WeldData) -> Markup {
                         }
                     }
                     @if d.results.is_empty() {
-                        tr { td class="l muted" colspan="11" { "Not computed yet." } }
+                        tr { td class="l muted" colspan="13" { "Not computed yet." } }
                     }
                 }
             }
@@ -499,9 +517,10 @@ fn force_chart(h: &History, wheel_load_kn: f64) -> Markup {
     let fmin = h.force_kn.iter().copied().fold(f64::INFINITY, f64::min);
     let mut chart = Chart::new(
         &format!(
-            "Dynamic contact force at {:.0} km/h, {}",
+            "Dynamic contact force at {:.0} km/h, {}: {}",
             h.speed_kmh,
-            h.direction.as_str()
+            h.direction.as_str(),
+            contact_model_text(h.contact_model)
         ),
         "time since the wheel entered the profile (ms)",
         "dynamic contact force (kN)",
@@ -515,9 +534,16 @@ fn force_chart(h: &History, wheel_load_kn: f64) -> Markup {
         points: pts,
         links: vec![],
     });
-    let mut caption =
-        "Dynamic component of the wheel–rail contact force (positive: more compression)."
-            .to_string();
+    let mut caption = format!(
+        "Dynamic component of the wheel–rail contact force (positive: more compression), \
+         computed with the {}.",
+        contact_model_text(h.contact_model)
+    );
+    if h.contact_model == ContactModel::Hertz {
+        caption.push_str(
+            " The Hertz law cannot pull: where the wheel leaves the rail the force is −Q.",
+        );
+    }
     // The contact-loss line only where the force comes near it, so small forces stay readable.
     if fmin < -0.5 * wheel_load_kn {
         chart = chart.hline(-wheel_load_kn, "−Q: contact loss below");
