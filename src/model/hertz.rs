@@ -236,31 +236,40 @@ impl HertzLaw {
         }
     }
 
-    /// One step: the dynamic force F, the compression δ (the gap, ≤ 0, if contact is lost)
-    /// and √δ, where δ = a − c₀·F and Q + F = P(δ); `guess` is an estimate of √δ.
+    /// One step: the dynamic force F, the compression δ (the gap, ≤ 0, if contact is lost),
+    /// √δ and 1/φ'(√δ) for the next step, where δ = a − c₀·F and Q + F = P(δ). `guess` is an
+    /// estimate of √δ and `inv_slope` a recent 1/φ' (0 if none).
     #[inline]
-    fn solve(&self, a: f64, c0: f64, inv_c0: f64, guess: f64) -> (f64, f64, f64) {
+    fn solve(
+        &self,
+        a: f64,
+        c0: f64,
+        inv_c0: f64,
+        guess: f64,
+        inv_slope: f64,
+    ) -> (f64, f64, f64, f64) {
         // With no contact force the compression would be a + c₀Q.
         let free = a + c0 * self.q_n;
         if free <= 0.0 {
-            return (-self.q_n, free, 0.0);
+            return (-self.q_n, free, 0.0, 0.0);
         }
         // In s = √δ: φ(s) = C_H s³ + (s² − free)/c₀ = 0 on (0, √free], no square root per
         // iteration. Increasing and convex with φ(√free) > 0.
-        let top = free.sqrt();
         let phi = |s: f64| (self.c_h * s + inv_c0) * s * s - free * inv_c0;
         let slope = |s: f64| (3.0 * self.c_h * s + 2.0 * inv_c0) * s;
-        let tol = 1e-9 * top;
-        let mut s = if guess > 0.0 && guess < top {
-            guess
+        // From the previous steps' extrapolation the root is close, and φ' changes little from
+        // step to step (it is dominated by 2s/c₀): chord steps with the previous step's slope
+        // converge in two or three, with no square root or division on the critical path.
+        let (mut s, mut inv) = if guess > 0.0 && guess * guess < free && inv_slope > 0.0 {
+            (guess, inv_slope)
         } else {
-            top
+            let s = free.sqrt();
+            (s, 1.0 / slope(s))
         };
-        // From the previous steps' extrapolation the root is close: chord steps with one slope
-        // (one division per time step) converge in two or three.
-        let inv = 1.0 / slope(s);
+        // 10⁻⁸ of √δ is 3·10⁻⁸ of Q in the force: far below the solver's Δt error.
+        let tol = 1e-8 * s;
         let mut converged = false;
-        for _ in 0..6 {
+        for _ in 0..8 {
             let step = phi(s) * inv;
             s -= step;
             if step.abs() <= tol {
@@ -268,19 +277,21 @@ impl HertzLaw {
                 break;
             }
         }
-        if !(converged && s > 0.0 && s <= top) {
+        if !(converged && s > 0.0 && s * s <= free) {
             // Newton from √free, where φ > 0: monotone for a convex increasing φ.
+            let top = free.sqrt();
             s = top;
             for _ in 0..60 {
                 let step = phi(s) / slope(s);
                 s -= step;
-                if step.abs() <= tol {
+                if step.abs() <= 1e-9 * top {
                     break;
                 }
             }
+            s = s.clamp(0.0, top);
         }
-        let s = s.clamp(0.0, top);
-        (self.c_h * s * s * s - self.q_n, s * s, s)
+        inv = if s > 0.0 { 1.0 / slope(s) } else { inv };
+        (self.c_h * s * s * s - self.q_n, s * s, s, inv)
     }
 }
 
@@ -347,7 +358,8 @@ impl Engine {
             delta: vec![law.delta0; steps + 1],
             history: vec![0.0; steps + 1],
             inv_c0: 1.0 / kernel.c[0],
-            root: [law.delta0.sqrt(); 2],
+            root: [law.delta0.sqrt(); 3],
+            inv_slope: 0.0,
         };
         // The smallest block of size ≥ steps + 1 that the levels cover.
         let mut top = LEAF;
@@ -464,8 +476,10 @@ struct Run<'a> {
     history: Vec<f64>,
     /// 1/c₀.
     inv_c0: f64,
-    /// √δ of the last two steps (0 without contact), for the next step's first guess.
-    root: [f64; 2],
+    /// √δ of the last three steps (0 without contact), for the next step's first guess.
+    root: [f64; 3],
+    /// 1/φ' of the last step (0: none yet).
+    inv_slope: f64,
 }
 
 impl Run<'_> {
@@ -494,19 +508,37 @@ impl Run<'_> {
         let k = self.kernel;
         let q = k.q;
         for i in l.max(1)..r.min(self.steps + 1) {
-            let own = dot(&self.force[l..i], &k.leaf_rev[LEAF - 1 - (i - l)..LEAF - 1]);
+            // Everything but the previous step's own term first, so that this work overlaps the
+            // previous step's solve (the one dependency from step to step is F_{i−1}).
             let (s, frac) = (i / q, i % q);
             let z = if frac == 0 {
                 self.z_m[s]
             } else {
                 self.z_m[s] + (self.z_m[s + 1] - self.z_m[s]) * (frac as f64 / q as f64)
             } - self.z_m[0];
-            let a = self.law.delta0 + z - self.history[i] - own;
-            let guess = 2.0 * self.root[0] - self.root[1];
-            let (f, d, root) = self.law.solve(a, k.c[0], self.inv_c0, guess);
+            let earlier = if i - l >= 2 {
+                dot(
+                    &self.force[l..i - 1],
+                    &k.leaf_rev[LEAF - 1 - (i - l)..LEAF - 2],
+                )
+            } else {
+                0.0
+            };
+            let known = self.law.delta0 + z - self.history[i] - earlier;
+            let a = if i > l {
+                known - self.force[i - 1] * k.c[1]
+            } else {
+                known
+            };
+            // Quadratic extrapolation of √δ: the first chord step is then nearly the last.
+            let guess = 3.0 * (self.root[0] - self.root[1]) + self.root[2];
+            let (f, d, root, inv) = self
+                .law
+                .solve(a, k.c[0], self.inv_c0, guess, self.inv_slope);
             self.force[i] = f;
             self.delta[i] = d;
-            self.root = [root, self.root[0]];
+            self.root = [root, self.root[0], self.root[1]];
+            self.inv_slope = inv;
         }
     }
 
