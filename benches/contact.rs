@@ -1,7 +1,8 @@
 //! What the nonlinear contact costs on the demo network: every measurement of
 //! `weldforce demo`'s network computed as the service computes it (its section's rail, the
 //! default speeds plus the line speed, both directions) with `--contact linear`, `auto` and
-//! `hertz`, on every core; best of `--repeat` runs each.
+//! `hertz`, on every core: `--repeat` passes of linear and auto interleaved (best pass each; the
+//! auto/linear ratio is the median of the per-pass ratios), then one pass of hertz.
 //!
 //! `cargo bench --bench contact [-- --repeat N --threads N --track-preset NAME]`; prints one
 //! JSON object (seconds per law, evaluations/s, auto/linear ratio, share of Hertz evaluations).
@@ -22,7 +23,7 @@ fn arg(name: &str) -> Option<String> {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let repeat: usize = arg("--repeat").map_or(Ok(3), |s| s.parse())?;
+    let repeat: usize = arg("--repeat").map_or(Ok(15), |s| s.parse())?;
     let threads: usize = arg("--threads").map_or_else(
         || Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
         |s| s.parse(),
@@ -79,23 +80,33 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         })
     };
     let mut out = serde_json::Map::new();
-    let mut best = std::collections::HashMap::new();
-    for contact in [
-        ContactChoice::Linear,
-        ContactChoice::Auto,
-        ContactChoice::Hertz,
+    // Linear and auto interleaved, pass by pass, so that a noisy neighbour slows both alike; the
+    // ratio is the median of the per-pass ratios (and the ratio of the best passes beside it).
+    let _ = (run(ContactChoice::Linear), run(ContactChoice::Auto)); // kernels and buffers warm
+    let mut passes: Vec<(f64, f64)> = Vec::new();
+    let (mut lin_counts, mut auto_counts) = ((0, 0), (0, 0));
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        lin_counts = run(ContactChoice::Linear);
+        let l = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        auto_counts = run(ContactChoice::Auto);
+        passes.push((l, t.elapsed().as_secs_f64()));
+    }
+    let mut ratios: Vec<f64> = passes.iter().map(|(l, a)| a / l).collect();
+    ratios.sort_by(f64::total_cmp);
+    let best = |f: fn(&(f64, f64)) -> f64| passes.iter().map(f).fold(f64::INFINITY, f64::min);
+    let (best_linear, best_auto) = (best(|p| p.0), best(|p| p.1));
+    let t = Instant::now();
+    let hertz_counts = run(ContactChoice::Hertz);
+    let hertz_secs = t.elapsed().as_secs_f64();
+    for (name, secs, counts) in [
+        ("linear", best_linear, lin_counts),
+        ("auto", best_auto, auto_counts),
+        ("hertz", hertz_secs, hertz_counts),
     ] {
-        let _ = run(contact); // kernels and buffers warm
-        let mut secs = f64::INFINITY;
-        let mut counts = (0, 0);
-        for _ in 0..repeat.max(1) {
-            let t = Instant::now();
-            counts = run(contact);
-            secs = secs.min(t.elapsed().as_secs_f64());
-        }
-        best.insert(contact.as_str(), secs);
         out.insert(
-            contact.as_str().into(),
+            name.into(),
             serde_json::json!({
                 "seconds": secs,
                 "evaluations": counts.0,
@@ -107,8 +118,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     out.insert(
         "auto_over_linear".into(),
-        serde_json::json!(best["auto"] / best["linear"]),
+        serde_json::json!(ratios[ratios.len() / 2]),
     );
+    out.insert(
+        "auto_over_linear_best_passes".into(),
+        serde_json::json!(best_auto / best_linear),
+    );
+    out.insert("passes".into(), serde_json::json!(passes.len()));
     out.insert("measurements".into(), serde_json::json!(work.len()));
     out.insert("threads".into(), serde_json::json!(threads));
     out.insert("track_preset".into(), serde_json::json!(preset.as_str()));

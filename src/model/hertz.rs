@@ -36,11 +36,13 @@ use rustfft::FftPlanner;
 use std::sync::Arc;
 
 /// Longest time step of the Hertz solver (s). The P1 peak and the re-contact impact last
-/// 0.2–0.3 ms. Against the independent reference (tests/contact_reference.rs) max F was up to
-/// 0.81 % high at 20 µs and is 0.40 % at 10 µs (a sharp synthetic weld at 300 km/h that nearly
-/// lifts off, where δ^{3/2} is least smooth); on smooth dips the error is second order, 0.06 %
-/// at 10 µs (`max_force_converges_with_the_step`).
-pub const HERTZ_MAX_STEP_S: f64 = 10e-6;
+/// 0.2–0.3 ms. Against the independent reference (tests/contact_reference.rs) max F is up to
+/// 0.49 % high at 12.5 µs (0.81 % at 20 µs, 0.40 % at 10 µs) on a sharp synthetic weld at
+/// 300 km/h that nearly lifts off, where δ^{3/2} is least smooth; ≤ 0.08 % on the other cases.
+/// On smooth dips the error is second order (`max_force_converges_with_the_step`). 12.5 µs
+/// rather than 10: at 300 km/h an overpass of 1 m then fits a 1024-step block (a third less
+/// Hertz time under `auto`).
+pub const HERTZ_MAX_STEP_S: f64 = 12.5e-6;
 /// The first weights are inverted on a grid this many times finer than Δt and then picked, so
 /// that the FFT's aliasing (the hat response decays only like ω^-3.5) stays near 10⁻⁵ of them.
 const OVERSAMPLE: usize = 4;
