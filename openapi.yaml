@@ -279,11 +279,15 @@ paths:
       operationId: listWelds
       parameters:
         - {name: speed_kmh, in: query, required: false, description: 'Speed of the listed results; default the line speed. Must be a computed speed.', schema: {type: number}}
-        - {name: sort, in: query, required: false, description: 'max_abs_force_kn, qi, weld_id, measured_at or position_km; prefix - for descending. Default -max_abs_force_kn.', schema: {type: string}}
+        - {name: sort, in: query, required: false, description: 'level, max_abs_force_kn, qi, daf, weld_id, measured_at or position_km; prefix - for descending. Default -max_abs_force_kn. `level` orders by the levels'' basis quantity (QI or DAF), which orders by level and within a level by that quantity.', schema: {type: string}}
         - {name: qi_gt, in: query, required: false, schema: {type: number}}
         - {name: force_gt_kn, in: query, required: false, schema: {type: number}}
         - {name: contact_loss, in: query, required: false, schema: {type: boolean}}
         - {name: warnings, in: query, required: false, description: 'true: only welds whose latest measurement has data-quality warnings (warnings_count > 0); false: only those without. Welds not checked yet (warnings_count null) match neither. Anything but true or false is a 400.', schema: {type: boolean}}
+        - {name: level, in: query, required: false, description: 'Only welds at these levels (comma-separated: ok, alert, intervention, immediate), judged at the listed speed; welds not computed match none. Another name is a 422.', schema: {type: string}}
+        - {name: reaching_level, in: query, required: false, description: 'alert, intervention or immediate: only welds not yet at that level whose trend (see Trend) reaches it by as_of + within_days — earlier dates included (the trend says the weld is there already). Rows carry reaching_level_date.', schema: {type: string, enum: [alert, intervention, immediate]}}
+        - {name: within_days, in: query, required: false, description: 'Horizon of reaching_level (days, 1–36525; default 365). Only with reaching_level.', schema: {type: number, minimum: 1, maximum: 36525}}
+        - {name: as_of, in: query, required: false, description: 'Start of the horizon (YYYY-MM-DD; default today, UTC). Only with reaching_level.', schema: {type: string, format: date}}
         - {$ref: '#/components/parameters/limit'}
         - {$ref: '#/components/parameters/cursor'}
       responses:
@@ -297,6 +301,88 @@ paths:
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+  /api/v1/sections/{section_id}/welds.csv:
+    parameters:
+      - {$ref: '#/components/parameters/section_id'}
+    get:
+      tags: [sections]
+      summary: Every weld the maintenance list's filters select, in its order, as CSV (read).
+      description: The same query as the list without limit and cursor (422 if given). Columns section_id, weld_id, measurement_id, measured_at, position_km, rail_side, measurement_count, max_abs_inclination_25mm_mrad, speed_kmh, max_abs_force_kn, daf, qi, level, reaching_level_date, contact_loss, contact_model, contact_loss_ms, warnings_count, computed_at, stale; text fields defused against spreadsheet formulas.
+      operationId: exportWeldListCsv
+      parameters:
+        - {name: speed_kmh, in: query, required: false, description: 'As in the list.', schema: {type: number}}
+        - {name: sort, in: query, required: false, description: 'level, max_abs_force_kn, qi, daf, weld_id, measured_at or position_km; prefix - for descending. Default -max_abs_force_kn. `level` orders by the levels'' basis quantity (QI or DAF), which orders by level and within a level by that quantity.', schema: {type: string}}
+        - {name: qi_gt, in: query, required: false, schema: {type: number}}
+        - {name: force_gt_kn, in: query, required: false, schema: {type: number}}
+        - {name: contact_loss, in: query, required: false, schema: {type: boolean}}
+        - {name: warnings, in: query, required: false, description: 'true: only welds whose latest measurement has data-quality warnings (warnings_count > 0); false: only those without. Welds not checked yet (warnings_count null) match neither. Anything but true or false is a 400.', schema: {type: boolean}}
+        - {name: level, in: query, required: false, description: 'Only welds at these levels (comma-separated: ok, alert, intervention, immediate), judged at the listed speed; welds not computed match none. Another name is a 422.', schema: {type: string}}
+        - {name: reaching_level, in: query, required: false, description: 'alert, intervention or immediate: only welds not yet at that level whose trend (see Trend) reaches it by as_of + within_days — earlier dates included (the trend says the weld is there already). Rows carry reaching_level_date.', schema: {type: string, enum: [alert, intervention, immediate]}}
+        - {name: within_days, in: query, required: false, description: 'Horizon of reaching_level (days, 1–36525; default 365). Only with reaching_level.', schema: {type: number, minimum: 1, maximum: 36525}}
+        - {name: as_of, in: query, required: false, description: 'Start of the horizon (YYYY-MM-DD; default today, UTC). Only with reaching_level.', schema: {type: string, format: date}}
+      responses:
+        '200':
+          description: The rows (streamed).
+          content:
+            text/csv:
+              schema: {type: string}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '403': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+  /api/v1/sections/{section_id}/welds.json:
+    parameters:
+      - {$ref: '#/components/parameters/section_id'}
+    get:
+      tags: [sections]
+      summary: Every weld the maintenance list's filters select, in its order, as a JSON array of WeldRow (read).
+      description: The same query as the list without limit and cursor (422 if given).
+      operationId: exportWeldListJson
+      parameters:
+        - {name: speed_kmh, in: query, required: false, description: 'As in the list.', schema: {type: number}}
+        - {name: sort, in: query, required: false, description: 'level, max_abs_force_kn, qi, daf, weld_id, measured_at or position_km; prefix - for descending. Default -max_abs_force_kn. `level` orders by the levels'' basis quantity (QI or DAF), which orders by level and within a level by that quantity.', schema: {type: string}}
+        - {name: qi_gt, in: query, required: false, schema: {type: number}}
+        - {name: force_gt_kn, in: query, required: false, schema: {type: number}}
+        - {name: contact_loss, in: query, required: false, schema: {type: boolean}}
+        - {name: warnings, in: query, required: false, description: 'true: only welds whose latest measurement has data-quality warnings (warnings_count > 0); false: only those without. Welds not checked yet (warnings_count null) match neither. Anything but true or false is a 400.', schema: {type: boolean}}
+        - {name: level, in: query, required: false, description: 'Only welds at these levels (comma-separated: ok, alert, intervention, immediate), judged at the listed speed; welds not computed match none. Another name is a 422.', schema: {type: string}}
+        - {name: reaching_level, in: query, required: false, description: 'alert, intervention or immediate: only welds not yet at that level whose trend (see Trend) reaches it by as_of + within_days — earlier dates included (the trend says the weld is there already). Rows carry reaching_level_date.', schema: {type: string, enum: [alert, intervention, immediate]}}
+        - {name: within_days, in: query, required: false, description: 'Horizon of reaching_level (days, 1–36525; default 365). Only with reaching_level.', schema: {type: number, minimum: 1, maximum: 36525}}
+        - {name: as_of, in: query, required: false, description: 'Start of the horizon (YYYY-MM-DD; default today, UTC). Only with reaching_level.', schema: {type: string, format: date}}
+      responses:
+        '200':
+          description: The rows (streamed).
+          content:
+            application/json:
+              schema:
+                type: array
+                items: {$ref: '#/components/schemas/WeldRow'}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '403': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '422': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+  /api/v1/sections/{section_id}/welds/{weld_id}:
+    parameters:
+      - {$ref: '#/components/parameters/section_id'}
+      - {name: weld_id, in: path, required: true, schema: {type: string}}
+    get:
+      tags: [sections]
+      summary: One weld with all its measurements over time and its trend (read).
+      operationId: getWeld
+      responses:
+        '200':
+          description: The weld.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/WeldDetail'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '403': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
         '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/measurements/{measurement_id}:
     parameters:
@@ -1342,6 +1428,7 @@ components:
         track: {$ref: '#/components/schemas/TrackOverrides'}
         vehicle: {$ref: '#/components/schemas/VehicleOverrides'}
         contact_model: {$ref: '#/components/schemas/ContactChoice'}
+        levels: {$ref: '#/components/schemas/LevelsInput'}
     SectionPatch:
       type: object
       additionalProperties: false
@@ -1354,6 +1441,116 @@ components:
         contact_model:
           allOf: [{$ref: '#/components/schemas/ContactChoice'}]
           description: Absent leaves the contact law unchanged; null returns to the service's default. A change of the law the section computes with requeues its measurements; naming the default it already follows stores the choice and queues nothing.
+        levels:
+          allOf: [{$ref: '#/components/schemas/LevelsInput'}]
+          description: Absent leaves the levels unchanged; null returns to the service's default. Levels are read from stored results, so a change recomputes nothing.
+    LevelsInput:
+      type: [object, 'null']
+      additionalProperties: false
+      description: >-
+        Intervention levels of the section's welds at its line speed. `basis` qi (default) or daf;
+        thresholds left out keep the basis's defaults (qi 0.8 / 1.0 / 1.5, daf 1.5 / 2.0 / 2.5); they
+        must be positive and strictly increasing (otherwise 422 naming `levels`). Null or absent: the
+        service's default (`serve --qi-levels` / `--daf-levels`).
+      properties:
+        basis: {type: string, enum: [qi, daf]}
+        alert: {type: number, exclusiveMinimum: 0}
+        intervention: {type: number, exclusiveMinimum: 0}
+        immediate: {type: number, exclusiveMinimum: 0}
+    LevelScheme:
+      type: object
+      additionalProperties: false
+      required: [basis, alert, intervention, immediate]
+      description: 'Thresholds (inclusive lower bounds) of the levels on `basis`: a weld is `alert` from `alert` on, `intervention` from `intervention` on, `immediate` from `immediate` on, `ok` below `alert`.'
+      properties:
+        basis: {type: string, enum: [qi, daf]}
+        alert: {type: number}
+        intervention: {type: number}
+        immediate: {type: number}
+    Level:
+      type: string
+      enum: [ok, alert, intervention, immediate]
+      description: 'Intervention level (guidance, not a standard): ok — nothing to do; alert — monitor, measure again next campaign; intervention — plan grinding; immediate — act now (grind, or restrict speed until then).'
+    LevelCounts:
+      type: object
+      additionalProperties: false
+      required: [ok, alert, intervention, immediate]
+      properties:
+        ok: {type: integer, minimum: 0}
+        alert: {type: integer, minimum: 0}
+        intervention: {type: integer, minimum: 0}
+        immediate: {type: integer, minimum: 0}
+    ProjectedLevelDates:
+      type: object
+      additionalProperties: false
+      required: [alert, intervention, immediate]
+      description: 'When the least-squares line of the level basis (QI by default) over the weld''s measurements reaches each level (YYYY-MM-DD, UTC). Null if the latest measurement is at that level already, if the line is flat or falling, without a trend, or more than 100 years out. A date before today means the line says the weld is there already: measure it again.'
+      properties:
+        alert: {type: [string, 'null'], format: date}
+        intervention: {type: [string, 'null'], format: date}
+        immediate: {type: [string, 'null'], format: date}
+    Trend:
+      type: object
+      additionalProperties: false
+      required: [measurements, span_days, inclination_rate_mrad_per_year, force_rate_kn_per_year, qi_rate_per_year, daf_rate_per_year, basis, projected_level_dates]
+      description: 'Least-squares rates over the weld''s measurements at the line speed (each over the measurements that have the quantity; null with fewer than two or less than 30 days between first and last). Years of 365.25 days.'
+      properties:
+        measurements: {type: integer, minimum: 0}
+        span_days: {type: number, minimum: 0}
+        inclination_rate_mrad_per_year: {type: [number, 'null'], description: 'Rate of max_abs_inclination_25mm_mrad (the QI''s numerator).'}
+        force_rate_kn_per_year: {type: [number, 'null'], description: 'Rate of max_abs_force_kn at the line speed (larger of both directions).'}
+        qi_rate_per_year: {type: [number, 'null']}
+        daf_rate_per_year: {type: [number, 'null']}
+        basis: {type: [string, 'null'], enum: [qi, daf, null], description: 'The quantity projected (the levels'' basis); null without its trend.'}
+        projected_level_dates: {$ref: '#/components/schemas/ProjectedLevelDates'}
+    WeldPoint:
+      type: object
+      additionalProperties: false
+      required: [weld_id, measurement_id, measured_at, max_abs_inclination_mrad, max_abs_inclination_25mm_mrad, max_abs_force_kn, daf, qi, contact_loss, warnings_count, computed_at, level]
+      properties:
+        weld_id: {type: string}
+        measurement_id: {type: string}
+        measured_at: {$ref: '#/components/schemas/Timestamp'}
+        max_abs_inclination_mrad: {type: number}
+        max_abs_inclination_25mm_mrad: {type: number}
+        max_abs_force_kn: {type: [number, 'null']}
+        daf: {type: [number, 'null']}
+        qi: {type: [number, 'null']}
+        contact_loss: {type: [boolean, 'null']}
+        warnings_count: {type: [integer, 'null'], minimum: 0}
+        computed_at: {type: [string, 'null']}
+        level: {type: [string, 'null'], enum: [ok, alert, intervention, immediate, null]}
+    WeldDetail:
+      type: object
+      additionalProperties: false
+      required: [section_id, line_speed_kmh, levels, weld_id, measurement_id, measured_at, position_km, rail_side, measurement_count, max_abs_inclination_25mm_mrad, max_abs_force_kn, daf, qi, contact_loss, contact_model, contact_loss_ms, computed_at, warnings_count, stale, level, reaching_level_date, measurements, trend]
+      description: One weld as the maintenance list shows it (its latest measurement at the line speed), with every measurement oldest first and its trend.
+      properties:
+        section_id: {type: string}
+        line_speed_kmh: {type: number}
+        levels: {$ref: '#/components/schemas/LevelScheme'}
+        weld_id: {type: string}
+        measurement_id: {type: string}
+        measured_at: {$ref: '#/components/schemas/Timestamp'}
+        position_km: {type: [number, 'null']}
+        rail_side: {type: [string, 'null']}
+        measurement_count: {type: integer, minimum: 1}
+        max_abs_inclination_25mm_mrad: {type: number}
+        max_abs_force_kn: {type: [number, 'null']}
+        daf: {type: [number, 'null']}
+        qi: {type: [number, 'null']}
+        contact_loss: {type: [boolean, 'null']}
+        contact_model: {type: [string, 'null'], enum: [linear, hertz, null]}
+        contact_loss_ms: {type: [number, 'null'], minimum: 0}
+        computed_at: {type: [string, 'null']}
+        warnings_count: {type: [integer, 'null'], minimum: 0}
+        stale: {type: boolean}
+        level: {type: [string, 'null'], enum: [ok, alert, intervention, immediate, null]}
+        reaching_level_date: {type: 'null'}
+        measurements:
+          type: array
+          items: {$ref: '#/components/schemas/WeldPoint'}
+        trend: {$ref: '#/components/schemas/Trend'}
     ContactChoice:
       type: [string, 'null']
       enum: [linear, hertz, auto, null]
@@ -1370,7 +1567,7 @@ components:
     Section:
       type: object
       additionalProperties: false
-      required: [section_id, name, line_speed_kmh, rail, vehicle, track, contact_model, created_at, updated_at]
+      required: [section_id, name, line_speed_kmh, rail, vehicle, track, contact_model, levels, created_at, updated_at]
       properties:
         section_id: {$ref: '#/components/schemas/Id'}
         name: {type: string}
@@ -1379,12 +1576,15 @@ components:
         vehicle: {$ref: '#/components/schemas/VehicleParams'}
         track: {$ref: '#/components/schemas/TrackParams'}
         contact_model: {$ref: '#/components/schemas/ContactChoice'}
+        levels:
+          allOf: [{$ref: '#/components/schemas/LevelsInput'}]
+          description: The section's own levels (all four fields); null = the service's default.
         created_at: {$ref: '#/components/schemas/Timestamp'}
         updated_at: {$ref: '#/components/schemas/Timestamp'}
     SectionDetail:
       type: object
       additionalProperties: false
-      required: [section_id, name, line_speed_kmh, rail, vehicle, track, contact_model, created_at, updated_at, measurement_count, weld_count]
+      required: [section_id, name, line_speed_kmh, rail, vehicle, track, contact_model, levels, created_at, updated_at, measurement_count, weld_count, effective_levels, welds_per_level]
       properties:
         section_id: {$ref: '#/components/schemas/Id'}
         name: {type: string}
@@ -1393,14 +1593,21 @@ components:
         vehicle: {$ref: '#/components/schemas/VehicleParams'}
         track: {$ref: '#/components/schemas/TrackParams'}
         contact_model: {$ref: '#/components/schemas/ContactChoice'}
+        levels:
+          allOf: [{$ref: '#/components/schemas/LevelsInput'}]
+          description: The section's own levels (all four fields); null = the service's default.
         created_at: {$ref: '#/components/schemas/Timestamp'}
         updated_at: {$ref: '#/components/schemas/Timestamp'}
         measurement_count: {type: integer, minimum: 0}
         weld_count: {type: integer, minimum: 0}
+        effective_levels: {$ref: '#/components/schemas/LevelScheme'}
+        welds_per_level:
+          allOf: [{$ref: '#/components/schemas/LevelCounts'}]
+          description: Welds per level at the line speed (latest measurements); welds not yet computed count in none.
     SectionPatched:
       type: object
       additionalProperties: false
-      required: [section_id, name, line_speed_kmh, rail, vehicle, track, contact_model, created_at, updated_at, recompute_job_id]
+      required: [section_id, name, line_speed_kmh, rail, vehicle, track, contact_model, levels, created_at, updated_at, recompute_job_id]
       properties:
         section_id: {$ref: '#/components/schemas/Id'}
         name: {type: string}
@@ -1409,6 +1616,9 @@ components:
         vehicle: {$ref: '#/components/schemas/VehicleParams'}
         track: {$ref: '#/components/schemas/TrackParams'}
         contact_model: {$ref: '#/components/schemas/ContactChoice'}
+        levels:
+          allOf: [{$ref: '#/components/schemas/LevelsInput'}]
+          description: The section's own levels (all four fields); null = the service's default.
         created_at: {$ref: '#/components/schemas/Timestamp'}
         updated_at: {$ref: '#/components/schemas/Timestamp'}
         recompute_job_id: {type: [string, 'null']}
@@ -1600,7 +1810,7 @@ components:
     WeldRow:
       type: object
       additionalProperties: false
-      required: [weld_id, measurement_id, measured_at, position_km, rail_side, measurement_count, max_abs_inclination_25mm_mrad, max_abs_force_kn, daf, qi, contact_loss, contact_model, contact_loss_ms, computed_at, warnings_count, stale]
+      required: [weld_id, measurement_id, measured_at, position_km, rail_side, measurement_count, max_abs_inclination_25mm_mrad, max_abs_force_kn, daf, qi, contact_loss, contact_model, contact_loss_ms, computed_at, warnings_count, stale, level, reaching_level_date]
       properties:
         weld_id: {type: string}
         measurement_id: {type: string}
@@ -1618,14 +1828,17 @@ components:
         computed_at: {type: [string, 'null']}
         warnings_count: {type: [integer, 'null'], minimum: 0, description: 'Data-quality warnings of the latest measurement (GET /api/v1/measurements/{id} lists them); null while not checked.'}
         stale: {type: boolean, description: 'The results of the latest measurement were computed by an older model than the section''s current one and are being recomputed (see Measurement.stale); false while not computed.'}
+        level: {type: [string, 'null'], enum: [ok, alert, intervention, immediate, null], description: 'The weld''s intervention level at the listed speed (the line speed by default) by the section''s levels (see WeldPage.levels); null until computed.'}
+        reaching_level_date: {type: [string, 'null'], format: date, description: 'With reaching_level: when the weld''s trend reaches that level (YYYY-MM-DD; see ProjectedLevelDates). Null otherwise.'}
     WeldPage:
       type: object
       additionalProperties: false
-      required: [section_id, speed_kmh, sort, items, next_cursor, stale_measurements]
+      required: [section_id, speed_kmh, sort, levels, items, next_cursor, stale_measurements]
       properties:
         section_id: {type: string}
         speed_kmh: {type: number}
         sort: {type: string}
+        levels: {$ref: '#/components/schemas/LevelScheme'}
         items:
           type: array
           items: {$ref: '#/components/schemas/WeldRow'}

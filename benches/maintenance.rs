@@ -62,6 +62,9 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         force_gt_kn: None,
         contact_loss: None,
         warnings: None,
+        ranges: vec![],
+        range_column: WeldSort::Qi,
+        only_weld_ids: None,
         limit: 51,
         offset: 0,
     };
@@ -160,6 +163,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         WeldSort::WeldId => "weld_id",
         WeldSort::MeasuredAt => "measured_at",
         WeldSort::PositionKm => "position_km",
+        WeldSort::Daf => "daf",
     };
     for (name, q) in &cases {
         let col = cols(q.sort.0);

@@ -3,21 +3,9 @@ use clap::Parser;
 fn main() {
     let cli = match weldforce::cli::Cli::try_parse() {
         Ok(cli) => cli,
-        Err(e) if !e.use_stderr() => {
-            // --help and --version.
-            let _ = e.print();
-            return;
-        }
-        Err(e) => {
-            // One line for the person at the terminal; clap's full text carries usage hints.
-            let text = e.render().to_string();
-            let line = text
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("invalid arguments");
-            eprintln!("weldforce: {}", line.trim_start_matches("error: "));
-            std::process::exit(2);
-        }
+        // clap's whole message: the error, the usage line and "try '--help'" (exit 2), or
+        // --help/--version on stdout (exit 0).
+        Err(e) => e.exit(),
     };
     if let Err(e) = weldforce::cli::run(cli) {
         eprintln!("weldforce: {e}");

@@ -185,10 +185,6 @@ fn bad_input_is_one_line_and_exit_code_2() {
                 s(&["compute", "--input", good, "--speeds-kmh", "0"]),
                 "outside",
             ),
-            (
-                s(&["compute", "--input", good, "--speeds-kmh", "fast"]),
-                "invalid value",
-            ),
         ]
     };
     for (args, needle) in cases {
@@ -204,6 +200,72 @@ fn bad_input_is_one_line_and_exit_code_2() {
         assert!(err.contains(needle), "{args:?}: '{needle}' not in {err}");
         assert!(out.stdout.is_empty(), "{args:?}: nothing on stdout");
     }
+}
+
+#[test]
+fn usage_errors_keep_clap_s_whole_message_and_exit_code_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = weld_csv(dir.path(), "good.csv");
+    let good = good.to_str().unwrap();
+    for (args, needles) in [
+        (
+            &["compute"][..],
+            &["required arguments", "--input", "Usage:", "--help"][..],
+        ),
+        (
+            &["compute", "--input", good, "--speeds-kmh", "fast"],
+            &["invalid value 'fast'", "--speeds-kmh", "--help"],
+        ),
+        (
+            &["serve", "--no-such-flag"],
+            &["--no-such-flag", "Usage:", "--help"],
+        ),
+        (&[], &["Usage:", "compute", "serve", "demo"]),
+    ] {
+        let out = weldforce(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        for n in needles {
+            assert!(err.contains(n), "{args:?}: '{n}' not in {err}");
+        }
+        assert!(out.stdout.is_empty(), "{args:?}: nothing on stdout");
+    }
+    // Help and version are answers, not errors: stdout, exit 0.
+    for args in [&["--help"][..], &["compute", "--help"], &["--version"]] {
+        let out = weldforce(args);
+        assert_eq!(out.status.code(), Some(0), "{args:?}");
+        assert!(!out.stdout.is_empty() && out.stderr.is_empty(), "{args:?}");
+    }
+}
+
+/// A port some other process listens on: `serve` and `demo` name the flag and the env to change.
+#[test]
+fn a_port_in_use_names_listen_and_its_env_and_exits_1() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("p.db");
+    let db = db.to_str().unwrap();
+    for args in [
+        &["serve", "--listen", &addr, "--database", db][..],
+        &["demo", "--listen", &addr, "--database", db],
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_weldforce"))
+            .args(args)
+            .env_remove("WELDFORCE_LISTEN")
+            .env_remove("WELDFORCE_DATABASE")
+            .output()
+            .expect("the weldforce binary runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        for n in [addr.as_str(), "in use", "--listen", "WELDFORCE_LISTEN"] {
+            assert!(err.contains(n), "{args:?}: '{n}' not in {err}");
+        }
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: one line: {err}");
+        // Bound before anything is created: nothing left behind.
+        assert!(!Path::new(db).exists(), "{args:?} created the database");
+    }
+    drop(taken);
 }
 
 #[test]

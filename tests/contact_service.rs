@@ -10,13 +10,12 @@
 
 mod common;
 
-use common::{LiveApp, RawResponse};
+use common::{Live, LiveApp};
 use serde_json::{json, Value};
 use std::time::{Duration, Instant};
 use weldforce::analysis::{model_fingerprint, AnalysisConfig};
 use weldforce::api::ServiceConfig;
 use weldforce::geometry::Profile;
-use weldforce::jobs::WorkerHandle;
 use weldforce::model::{ContactChoice, ContactModel, Direction, Engine, ModelParams};
 
 const LINE_KMH: f64 = 140.0;
@@ -59,111 +58,7 @@ fn batch(section: &str) -> Value {
     json!({ "measurements": items })
 }
 
-/// A service on a real socket with its workers.
-struct Live {
-    live: LiveApp,
-    workers: Option<WorkerHandle>,
-}
-
 impl Live {
-    async fn start(adjust: impl FnOnce(&mut ServiceConfig)) -> Live {
-        let live = LiveApp::start(adjust).await;
-        let workers = Some(weldforce::jobs::start_workers(&live.app.state));
-        Live { live, workers }
-    }
-
-    async fn stop_workers(&mut self) {
-        if let Some(w) = self.workers.take() {
-            w.shutdown(Duration::from_secs(30)).await;
-        }
-    }
-
-    fn start_workers(&mut self) {
-        self.workers = Some(weldforce::jobs::start_workers(&self.live.app.state));
-    }
-
-    fn admin(&self) -> String {
-        self.live.app.admin.clone()
-    }
-
-    fn read(&self) -> String {
-        self.live.app.read.clone()
-    }
-
-    /// One request over TCP; the answer is checked against openapi.yaml and is never a 500.
-    async fn raw(
-        &self,
-        method: &str,
-        path: &str,
-        token: &str,
-        body: Option<&Value>,
-    ) -> RawResponse {
-        let auth = format!("Bearer {token}");
-        let mut headers = vec![("Authorization", auth.as_str())];
-        if body.is_some() {
-            headers.push(("Content-Type", "application/json"));
-        }
-        let bytes = body.map_or_else(Vec::new, |v| serde_json::to_vec(v).unwrap());
-        let r = common::http(self.live.addr, method, path, &headers, &bytes)
-            .await
-            .unwrap();
-        assert_ne!(r.status, 500, "{method} {path}");
-        if path.starts_with("/api/") {
-            if let Err(e) = self.live.app.spec.check_response(
-                method,
-                path,
-                r.status,
-                r.header("content-type"),
-                &r.body,
-            ) {
-                panic!(
-                    "{method} {path} -> {}: {e}\n{}",
-                    r.status,
-                    String::from_utf8_lossy(&r.body)
-                );
-            }
-        }
-        r
-    }
-
-    /// A request that must succeed; its JSON.
-    async fn ok(&self, method: &str, path: &str, token: &str, body: Option<&Value>) -> Value {
-        let r = self.raw(method, path, token, body).await;
-        assert!(
-            (200..300).contains(&r.status),
-            "{method} {path} -> {}: {}",
-            r.status,
-            String::from_utf8_lossy(&r.body)
-        );
-        r.json()
-    }
-
-    async fn get(&self, path: &str) -> Value {
-        self.ok("GET", path, &self.read(), None).await
-    }
-
-    async fn text(&self, path: &str) -> String {
-        let r = self.raw("GET", path, &self.read(), None).await;
-        assert_eq!(r.status, 200, "{path}");
-        String::from_utf8(r.body).unwrap()
-    }
-
-    async fn wait_job(&self, job_id: &str) {
-        let start = Instant::now();
-        loop {
-            let j = self.get(&format!("/api/v1/jobs/{job_id}")).await;
-            if j["status"] == "succeeded" {
-                return;
-            }
-            assert_ne!(j["status"], "failed", "{j}");
-            assert!(
-                start.elapsed() < Duration::from_secs(300),
-                "job did not finish: {j}"
-            );
-            tokio::time::sleep(Duration::from_millis(50)).await;
-        }
-    }
-
     /// Creates section `id` at the line speed (with `extra` fields) and uploads the three welds;
     /// returns the upload job.
     async fn section_with_welds(&self, id: &str, extra: Value) -> String {
@@ -767,6 +662,7 @@ async fn the_weld_summary_names_the_law_of_its_larger_force_and_every_loader_cou
             vehicle: Default::default(),
             track: Default::default(),
             contact_model: Some(ContactChoice::Auto),
+            levels: None,
             created_at: now.into(),
             updated_at: now.into(),
         },
@@ -873,6 +769,9 @@ async fn the_weld_summary_names_the_law_of_its_larger_force_and_every_loader_cou
         force_gt_kn: None,
         contact_loss: None,
         warnings: None,
+        ranges: vec![],
+        range_column: weldforce::store::welds::WeldSort::Qi,
+        only_weld_ids: None,
         limit: 100,
         offset: 0,
     };

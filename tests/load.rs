@@ -64,8 +64,9 @@ fn start_server(db: &std::path::Path) -> Server {
             .next()
             .expect("serve printed its address")
             .expect("line");
-        if let Some(a) = line.strip_prefix("listening on http://") {
-            break a.trim().to_string();
+        // `weldforce serve: listening on http://ADDR, dashboard http://ADDR/dashboard`
+        if let Some((_, a)) = line.split_once("listening on http://") {
+            break a.split(',').next().unwrap_or(a).trim().to_string();
         }
     };
     // Keep draining stdout so the server never blocks on a full pipe.

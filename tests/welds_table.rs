@@ -32,6 +32,7 @@ fn section(id: &str, line: f64) -> Section {
         vehicle: VehicleParams::default(),
         track: TrackParams::default(),
         contact_model: None,
+        levels: None,
         created_at: "2026-01-01T00:00:00Z".into(),
         updated_at: "2026-01-01T00:00:00Z".into(),
     }
@@ -225,6 +226,7 @@ async fn reference(pool: &SqlitePool, q: &WeldQuery) -> Vec<WeldRow> {
         WeldSort::WeldId => "weld_id",
         WeldSort::MeasuredAt => "measured_at",
         WeldSort::PositionKm => "position_km",
+        WeldSort::Daf => "daf",
     };
     let sql = common::old_maintenance_list_sql(col, q.sort.1);
     sqlx::query_as(&sql)
@@ -309,6 +311,9 @@ async fn the_list_answers_as_the_former_definition_for_every_sort_filter_speed_a
                             force_gt_kn,
                             contact_loss,
                             warnings: None,
+                            ranges: vec![],
+                            range_column: WeldSort::Qi,
+                            only_weld_ids: None,
                             limit,
                             offset,
                         };

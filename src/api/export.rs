@@ -144,7 +144,7 @@ const FORMULA_STARTS: [char; 6] = ['=', '+', '-', '@', '\t', '\r'];
 /// e.g. the weld id `-2+3+cmd|' /C calc'!A0`. Only text columns pass through here: a number
 /// such as `-1.25` in a numeric column is data and is written as it is. Quoting is left to
 /// the csv writer.
-fn csv_text(s: &str) -> String {
+pub(super) fn csv_text(s: &str) -> String {
     if s.starts_with(FORMULA_STARTS) {
         format!("'{s}")
     } else {
@@ -152,14 +152,14 @@ fn csv_text(s: &str) -> String {
     }
 }
 
-fn csv_num(v: Option<f64>) -> String {
+pub(super) fn csv_num(v: Option<f64>) -> String {
     match v {
         Some(x) if x.is_finite() => format!("{x}"),
         _ => String::new(),
     }
 }
 
-fn csv_bool(v: Option<bool>) -> String {
+pub(super) fn csv_bool(v: Option<bool>) -> String {
     v.map(|b| b.to_string()).unwrap_or_default()
 }
 
@@ -453,7 +453,7 @@ struct StreamState {
 
 /// A CSV writer of RFC 4180 records (CRLF, fields quoted when they hold a comma, a quote
 /// or a line break) into memory, one per page of the stream.
-fn csv_writer() -> csv::Writer<Vec<u8>> {
+pub(super) fn csv_writer() -> csv::Writer<Vec<u8>> {
     csv::WriterBuilder::new()
         .terminator(csv::Terminator::CRLF)
         .from_writer(Vec::new())

@@ -53,6 +53,18 @@ pub fn routes(state: &AppState) -> Router<AppState> {
         )
         .route("/api/v1/sections/{section_id}/welds", get(welds::list))
         .route(
+            "/api/v1/sections/{section_id}/welds.csv",
+            get(welds::export_csv),
+        )
+        .route(
+            "/api/v1/sections/{section_id}/welds.json",
+            get(welds::export_json),
+        )
+        .route(
+            "/api/v1/sections/{section_id}/welds/{weld_id}",
+            get(welds::get_one),
+        )
+        .route(
             "/api/v1/measurements/{measurement_id}",
             get(measurements::get_one),
         )

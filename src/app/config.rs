@@ -1,6 +1,7 @@
 //! The service's configuration: what `weldforce serve` flags and the environment set.
 
 use crate::analysis::AnalysisConfig;
+use crate::stats::LevelScheme;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -95,6 +96,8 @@ pub struct ServiceConfig {
     pub read_threads: usize,
     /// Timeouts and caps of the HTTP edge (connections, uploads in flight).
     pub edge: EdgeLimits,
+    /// Intervention levels of sections that set none (`serve --qi-levels` / `--daf-levels`).
+    pub levels: LevelScheme,
 }
 
 impl Default for ServiceConfig {
@@ -116,6 +119,7 @@ impl Default for ServiceConfig {
             cache_mb: DEFAULT_CACHE_MB,
             read_threads: crate::jobs::default_read_threads(),
             edge: EdgeLimits::default(),
+            levels: LevelScheme::default(),
         }
     }
 }

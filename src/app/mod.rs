@@ -16,6 +16,7 @@ pub mod staleness;
 mod state;
 pub mod statistics;
 pub mod validate;
+pub mod welds;
 
 pub use caches::StatisticsCache;
 pub use config::{

@@ -10,6 +10,7 @@ use crate::jobs::ComputeError;
 use crate::model::{
     ContactChoice, ModelParams, RailPreset, TrackParams, TrackPreset, VehicleParams,
 };
+use crate::stats::{LevelBasis, LevelCounts, LevelScheme};
 use crate::store::queue::{self, JobKind};
 use crate::store::sections::{self, Section};
 use crate::store::{begin_write, measurements, now_text};
@@ -138,6 +139,10 @@ pub struct SectionCreate {
     /// Any JSON value is taken here so that a wrong one is a 422 naming this field.
     #[serde(default, deserialize_with = "present")]
     pub contact_model: Option<serde_json::Value>,
+    /// Intervention levels `{"basis": "qi"|"daf", "alert", "intervention", "immediate"}`
+    /// (thresholds left out keep the basis's defaults); absent or null = the service's default.
+    #[serde(default, deserialize_with = "present")]
+    pub levels: Option<serde_json::Value>,
 }
 
 /// A field that is present in the body, even as `null` (`Some(Value::Null)`), told from an
@@ -186,6 +191,38 @@ pub struct SectionPatch {
     /// absent = unchanged.
     #[serde(default, deserialize_with = "present")]
     pub contact_model: Option<serde_json::Value>,
+    /// New intervention levels (as in the create body); null = back to the service's default;
+    /// absent = unchanged. Levels are read from stored results, so a change recomputes nothing.
+    #[serde(default, deserialize_with = "present")]
+    pub levels: Option<serde_json::Value>,
+}
+
+/// The levels a body's `levels` names: `Ok(None)` for null (the service's default); the
+/// reason for the field's 422 otherwise.
+fn parse_levels(v: &serde_json::Value) -> Result<Option<LevelScheme>, String> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Body {
+        #[serde(default)]
+        basis: Option<LevelBasis>,
+        alert: Option<f64>,
+        intervention: Option<f64>,
+        immediate: Option<f64>,
+    }
+    if v.is_null() {
+        return Ok(None);
+    }
+    let b: Body = serde_json::from_value(v.clone()).map_err(|e| {
+        format!(
+            "must be null or {{\"basis\": \"qi\"|\"daf\", \"alert\", \"intervention\", \"immediate\"}}: {}",
+            clip(&e.to_string())
+        )
+    })?;
+    let mut scheme = LevelScheme::defaults(b.basis.unwrap_or(LevelBasis::Qi));
+    scheme.alert = b.alert.unwrap_or(scheme.alert);
+    scheme.intervention = b.intervention.unwrap_or(scheme.intervention);
+    scheme.immediate = b.immediate.unwrap_or(scheme.immediate);
+    scheme.validated().map(Some).map_err(|e| e.to_string())
 }
 
 /// A section with its stored counts.
@@ -198,6 +235,10 @@ pub struct SectionDetail {
     pub measurement_count: i64,
     /// Distinct welds.
     pub weld_count: i64,
+    /// The levels its welds are judged by: its own `levels`, or the service's default.
+    pub effective_levels: LevelScheme,
+    /// Its welds per level at the line speed (latest measurements; not yet computed: none).
+    pub welds_per_level: LevelCounts,
 }
 
 /// A changed section and the re-computation it queued, if any.
@@ -359,6 +400,13 @@ pub async fn create(state: &AppState, body: SectionCreate) -> Result<Section, Ap
             None
         }
     };
+    let levels = match body.levels.as_ref().map(parse_levels).transpose() {
+        Ok(l) => l.flatten(),
+        Err(e) => {
+            errors.push(FieldError::field("levels", e));
+            None
+        }
+    };
     let rail = match body.rail.as_deref().map(parse_rail).transpose() {
         Ok(r) => r.unwrap_or_default(),
         Err(_) => {
@@ -392,6 +440,7 @@ pub async fn create(state: &AppState, body: SectionCreate) -> Result<Section, Ap
         vehicle: params.vehicle,
         track: params.track,
         contact_model,
+        levels,
         created_at: now.clone(),
         updated_at: now,
     };
@@ -420,6 +469,8 @@ pub async fn detail(state: &AppState, section_id: &str) -> Result<SectionDetail,
     })?;
     let (measurement_count, weld_count) = sections::counts(&state.db, section_id).await?;
     Ok(SectionDetail {
+        effective_levels: state.levels_of(&section),
+        welds_per_level: super::maintenance::level_counts(state, &section).await?,
         section,
         measurement_count,
         weld_count,
@@ -457,6 +508,9 @@ pub async fn patch(
     if let Some(v) = &body.contact_model {
         section.contact_model =
             parse_contact(v).map_err(|e| AppError::invalid_field("contact_model", e))?;
+    }
+    if let Some(v) = &body.levels {
+        section.levels = parse_levels(v).map_err(|e| AppError::invalid_field("levels", e))?;
     }
     let mut params = section.params();
     if let Some(rail) = &body.rail {

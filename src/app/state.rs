@@ -42,6 +42,14 @@ pub struct AppState {
 }
 
 impl AppState {
+    /// The intervention levels of `section`: its own, or the service's default.
+    pub fn levels_of(
+        &self,
+        section: &crate::store::sections::Section,
+    ) -> crate::stats::LevelScheme {
+        section.levels.unwrap_or(self.config.levels)
+    }
+
     /// Opens (creating and migrating) the database and builds the state, and queues the
     /// recomputation of results made by another model ([`super::staleness::requeue_stale`]).
     /// Workers are not started: see [`crate::jobs::start_workers`].

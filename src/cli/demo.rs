@@ -6,7 +6,7 @@
 //! dashboard is already up. The command prints a one-time sign-in link that opens the
 //! dashboard directly, the plain dashboard URL and a read token.
 
-use super::serve::{bind, init_logging, serve_until_signal};
+use super::serve::{bind, link_addr, serve_until_signal};
 use super::CliError;
 use crate::app::{AppState, ServiceConfig};
 use crate::store::tokens::{self, Scope};
@@ -150,20 +150,6 @@ async fn seed(
     Ok((net.sections.len(), net.measurements.len()))
 }
 
-/// The host part for links: a wildcard listen address is reached on loopback.
-fn link_addr(addr: SocketAddr) -> SocketAddr {
-    if addr.ip().is_unspecified() {
-        let ip = if addr.is_ipv4() {
-            std::net::IpAddr::from([127, 0, 0, 1])
-        } else {
-            std::net::IpAddr::from(std::net::Ipv6Addr::LOCALHOST)
-        };
-        SocketAddr::new(ip, addr.port())
-    } else {
-        addr
-    }
-}
-
 /// Logs computation progress until every measurement has results, then says so on stdout.
 async fn report_progress(state: AppState) {
     let mut last = -1;
@@ -248,24 +234,43 @@ async fn run_demo(
         ..NetworkConfig::default()
     };
     let (n_sections, n_meas) = seed(&app, &admin, &net_cfg).await?;
-    let workers = crate::jobs::start_workers(state);
     let link = crate::dashboard::one_time_link(state, &read, LINK_TTL);
+    // The link first: it is what a newcomer came for (request logs are quiet, see init_logging).
+    println!("open the dashboard (one-time sign-in link, valid 24 h): http://{addr}{link}");
     println!(
         "weldforce demo: {n_sections} track sections, {} welds, {n_meas} measurements seeded into {}",
         n_sections * args.welds_per_section,
         db_path.display()
     );
-    println!("open the dashboard (one-time sign-in link, valid 24 h): http://{addr}{link}");
     println!("dashboard: http://{addr}/dashboard");
     println!("read token: {read}");
     println!(
         "forces are computed in the background; pages fill in as results arrive. Ctrl-C stops."
     );
+    // After the printing: the workers' start-up logs (stale-result scan) follow the link.
+    let workers = crate::jobs::start_workers(state);
     let progress = tokio::spawn(report_progress(state.clone()));
     // The same edge (timeouts and caps) and the same graceful stop as `serve`.
     serve_until_signal(listener, app, state, workers).await;
     progress.abort();
     Ok(())
+}
+
+/// Default log filter of the demo: per-request lines (target `weldforce::http`, INFO) would
+/// bury the sign-in link under the seeding's uploads; 5xx answers are WARN and still shown.
+const DEMO_LOG_FILTER: &str = "info,weldforce::http=warn";
+
+/// Installs the demo's log subscriber: text on stderr, `RUST_LOG` or [`DEMO_LOG_FILTER`].
+fn init_logging() {
+    use tracing_subscriber::EnvFilter;
+    let filter =
+        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(DEMO_LOG_FILTER));
+    // A second initialisation (tests) keeps the first subscriber.
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(false)
+        .try_init();
 }
 
 /// Runs `weldforce demo`.
@@ -300,7 +305,7 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
         public_read: args.public_read,
         ..defaults
     };
-    init_logging("text");
+    init_logging();
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

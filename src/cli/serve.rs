@@ -6,6 +6,7 @@ use crate::app::{self, AppState, ServiceConfig, DEFAULT_BODY_LIMIT_BYTES};
 use crate::geometry::{check_smoothing, QiTable};
 use crate::http::server::{self, EdgeLimits};
 use crate::model::ContactChoice;
+use crate::stats::{LevelBasis, LevelScheme};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -64,6 +65,17 @@ pub struct ServeArgs {
         value_name = "linear|hertz|auto"
     )]
     pub contact: String,
+    /// Intervention levels on the QI at the line speed, for sections that set none: thresholds (inclusive) `alert:0.8,intervention:1.0,immediate:1.5`; a level left out keeps its default.
+    #[arg(
+        long,
+        env = "WELDFORCE_QI_LEVELS",
+        value_name = "LEVELS",
+        conflicts_with = "daf_levels"
+    )]
+    pub qi_levels: Option<String>,
+    /// Intervention levels on the dynamic amplification factor (Q + max F)/Q at the line speed instead of the QI: `alert:1.5,intervention:2.0,immediate:2.5` (the defaults).
+    #[arg(long, env = "WELDFORCE_DAF_LEVELS", value_name = "LEVELS")]
+    pub daf_levels: Option<String>,
     /// Largest accepted request body in bytes (larger: 413).
     #[arg(long, env = "WELDFORCE_BODY_LIMIT_BYTES", default_value_t = DEFAULT_BODY_LIMIT_BYTES, value_name = "BYTES")]
     pub body_limit_bytes: usize,
@@ -167,6 +179,13 @@ impl ServeArgs {
                 ContactChoice::NAMES.join(", ")
             ))
         })?;
+        let levels = match (&self.qi_levels, &self.daf_levels) {
+            (_, Some(d)) => LevelScheme::parse(LevelBasis::Daf, d)
+                .map_err(|e| CliError::Usage(format!("--daf-levels: {e}")))?,
+            (Some(q), None) => LevelScheme::parse(LevelBasis::Qi, q)
+                .map_err(|e| CliError::Usage(format!("--qi-levels: {e}")))?,
+            (None, None) => LevelScheme::default(),
+        };
         let defaults = ServiceConfig::default();
         let workers = self.workers.unwrap_or(defaults.workers);
         if !(1..=256).contains(&workers) {
@@ -225,6 +244,7 @@ impl ServeArgs {
             cache_mb: self.cache_mb,
             read_threads,
             edge,
+            levels,
             ..defaults
         })
     }
@@ -316,12 +336,27 @@ const SHUTDOWN_GRACE: Duration = Duration::from_secs(30);
 pub async fn bind(listen: SocketAddr) -> Result<tokio::net::TcpListener, CliError> {
     tokio::net::TcpListener::bind(listen).await.map_err(|e| {
         let hint = if e.kind() == std::io::ErrorKind::AddrInUse {
-            " (another process listens there: stop it or pass another --listen)"
+            "; another process listens there: stop it, or choose another address with \
+             --listen ADDR:PORT or WELDFORCE_LISTEN (port 0 picks a free one)"
         } else {
             ""
         };
         CliError::Runtime(format!("cannot listen on {listen}: {e}{hint}"))
     })
+}
+
+/// The address for links: a wildcard listen address is reached on loopback.
+pub fn link_addr(addr: SocketAddr) -> SocketAddr {
+    if addr.ip().is_unspecified() {
+        let ip = if addr.is_ipv4() {
+            std::net::IpAddr::from([127, 0, 0, 1])
+        } else {
+            std::net::IpAddr::from(std::net::Ipv6Addr::LOCALHOST)
+        };
+        SocketAddr::new(ip, addr.port())
+    } else {
+        addr
+    }
 }
 
 /// Serves `config` until SIGINT/SIGTERM: HTTP, workers and a graceful stop.
@@ -335,7 +370,11 @@ pub async fn serve(config: ServiceConfig) -> Result<(), CliError> {
         .map_err(|e| CliError::Runtime(format!("cannot open the database: {e}")))?;
     let workers = crate::jobs::start_workers(&state);
     tracing::info!(%addr, database = %state.config.database.display(), workers = state.config.workers, "weldforce serving");
-    println!("listening on http://{addr}");
+    // The real port (also with --listen …:0), and where a person starts: the dashboard.
+    println!(
+        "weldforce serve: listening on http://{addr}, dashboard http://{}/dashboard",
+        link_addr(addr)
+    );
     serve_until_signal(listener, crate::web::router(state.clone()), &state, workers).await;
     state.db.close().await;
     Ok(())
@@ -439,6 +478,47 @@ mod tests {
             let c = serve_args(&["--contact", flag]).config().unwrap();
             assert_eq!(c.analysis.contact, want, "{flag}");
         }
+    }
+
+    #[test]
+    fn the_level_flags_set_the_service_default() {
+        assert_eq!(
+            serve_args(&[]).config().unwrap().levels,
+            LevelScheme::default()
+        );
+        let c = serve_args(&["--qi-levels", "alert:0.7,intervention:1.0,immediate:2"])
+            .config()
+            .unwrap();
+        assert_eq!(
+            (c.levels.basis, c.levels.alert, c.levels.immediate),
+            (LevelBasis::Qi, 0.7, 2.0)
+        );
+        let c = serve_args(&["--daf-levels", "immediate:3"])
+            .config()
+            .unwrap();
+        assert_eq!(
+            (c.levels.basis, c.levels.alert, c.levels.immediate),
+            (LevelBasis::Daf, 1.5, 3.0)
+        );
+        let e = serve_args(&["--qi-levels", "alert:1.2"])
+            .config()
+            .unwrap_err();
+        assert!(
+            matches!(&e, CliError::Usage(m) if m.starts_with("--qi-levels")),
+            "{e}"
+        );
+        let both = [
+            "weldforce",
+            "serve",
+            "--qi-levels",
+            "alert:1",
+            "--daf-levels",
+            "alert:1",
+        ];
+        assert!(
+            crate::cli::Cli::try_parse_from(both).is_err(),
+            "the two bases conflict"
+        );
     }
 
     #[test]

@@ -7,7 +7,8 @@
 //!   method, matched route and the path with secrets redacted ([`loggable_path`]; never the
 //!   query string), and one `request` event in it with status and latency (target
 //!   `weldforce::http`; WARN for 5xx, INFO otherwise). With the level at WARN there is no
-//!   span, and a 5xx line carries those fields itself.
+//!   span, and a 5xx line carries those fields itself. `weldforce demo` sets this target to
+//!   WARN unless `RUST_LOG` says otherwise, so its sign-in link is not buried under requests.
 //! - **Counts** ([`count_requests`]): `weldforce_http_requests_total{method,route,status}`.
 
 use crate::app::{AppState, Metrics};

@@ -10,9 +10,11 @@
 pub mod descriptive;
 pub mod fit;
 pub mod forecast;
+pub mod levels;
 pub mod lognormal;
 pub mod population;
 pub mod regression;
+pub mod trend;
 
 pub use descriptive::{percentile, Summary};
 pub use fit::{GoodnessOfFit, HypothesisTest, ProbabilityPlot, TestResult};
@@ -26,7 +28,9 @@ pub use population::{
     PopulationInput, PopulationStatistics, QuantityStats, RunDirection, SpeedColumn, SpeedStats,
     StatsOptions,
 };
+pub use levels::{Level, LevelBasis, LevelCounts, LevelError, LevelScheme};
 pub use regression::{GammaEstimate, LineFit};
+pub use trend::{LinearTrend, DAYS_PER_YEAR, MIN_TREND_SPAN_DAYS};
 
 use serde::ser::{SerializeMap, Serializer};
 use serde::Serialize;

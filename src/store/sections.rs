@@ -2,6 +2,7 @@
 
 use super::StoreError;
 use crate::model::{ContactChoice, ModelParams, TrackParams, VehicleParams};
+use crate::stats::LevelScheme;
 use serde::{Deserialize, Serialize};
 use sqlx::{Executor, Sqlite, SqliteConnection, SqlitePool};
 
@@ -23,6 +24,8 @@ pub struct Section {
     /// The section's contact law (`linear`, `hertz`, `auto`); `None` = the service's default
     /// (`serve --contact`).
     pub contact_model: Option<ContactChoice>,
+    /// The section's intervention levels; `None` = the service's default (`serve --qi-levels`).
+    pub levels: Option<LevelScheme>,
     /// When the section was created (UTC RFC 3339).
     pub created_at: String,
     /// When it was last changed (UTC RFC 3339).
@@ -48,6 +51,7 @@ struct SectionRow {
     vehicle: String,
     track: String,
     contact_model: Option<ContactChoice>,
+    levels: Option<String>,
     created_at: String,
     updated_at: String,
 }
@@ -59,6 +63,12 @@ impl TryFrom<SectionRow> for Section {
             .map_err(|e| StoreError::Corrupt(format!("section {} vehicle: {e}", r.section_id)))?;
         let track = serde_json::from_str(&r.track)
             .map_err(|e| StoreError::Corrupt(format!("section {} track: {e}", r.section_id)))?;
+        let levels = r
+            .levels
+            .as_deref()
+            .map(serde_json::from_str)
+            .transpose()
+            .map_err(|e| StoreError::Corrupt(format!("section {} levels: {e}", r.section_id)))?;
         Ok(Section {
             section_id: r.section_id,
             name: r.name,
@@ -67,6 +77,7 @@ impl TryFrom<SectionRow> for Section {
             vehicle,
             track,
             contact_model: r.contact_model,
+            levels,
             created_at: r.created_at,
             updated_at: r.updated_at,
         })
@@ -74,7 +85,8 @@ impl TryFrom<SectionRow> for Section {
 }
 
 const COLUMNS: &str =
-    "section_id, name, line_speed_kmh, rail, vehicle, track, contact_model, created_at, updated_at";
+    "section_id, name, line_speed_kmh, rail, vehicle, track, contact_model, levels, created_at, \
+     updated_at";
 
 fn json(v: &impl Serialize) -> Result<String, StoreError> {
     serde_json::to_string(v).map_err(|e| StoreError::Corrupt(e.to_string()))
@@ -87,8 +99,8 @@ pub async fn insert<'e, E: Executor<'e, Database = Sqlite>>(
 ) -> Result<bool, StoreError> {
     let r = sqlx::query(
         "INSERT INTO sections (section_id, name, line_speed_kmh, rail, vehicle, track, contact_model,
-                               created_at, updated_at)
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (section_id) DO NOTHING",
+                               levels, created_at, updated_at)
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (section_id) DO NOTHING",
     )
     .bind(&s.section_id)
     .bind(&s.name)
@@ -97,6 +109,7 @@ pub async fn insert<'e, E: Executor<'e, Database = Sqlite>>(
     .bind(json(&s.vehicle)?)
     .bind(json(&s.track)?)
     .bind(s.contact_model.map(ContactChoice::as_str))
+    .bind(s.levels.as_ref().map(json).transpose()?)
     .bind(&s.created_at)
     .bind(&s.updated_at)
     .execute(db)
@@ -110,7 +123,7 @@ pub async fn insert<'e, E: Executor<'e, Database = Sqlite>>(
 pub async fn update(conn: &mut SqliteConnection, s: &Section) -> Result<(), StoreError> {
     sqlx::query(
         "UPDATE sections SET name = ?, line_speed_kmh = ?, rail = ?, vehicle = ?, track = ?,
-                contact_model = ?, updated_at = ?
+                contact_model = ?, levels = ?, updated_at = ?
          WHERE section_id = ?",
     )
     .bind(&s.name)
@@ -119,6 +132,7 @@ pub async fn update(conn: &mut SqliteConnection, s: &Section) -> Result<(), Stor
     .bind(json(&s.vehicle)?)
     .bind(json(&s.track)?)
     .bind(s.contact_model.map(ContactChoice::as_str))
+    .bind(s.levels.as_ref().map(json).transpose()?)
     .bind(&s.updated_at)
     .bind(&s.section_id)
     .execute(&mut *conn)

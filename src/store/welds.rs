@@ -3,6 +3,7 @@
 
 use super::StoreError;
 use crate::model::ContactModel;
+use crate::stats::Level;
 use serde::Serialize;
 use sqlx::{QueryBuilder, Sqlite, SqliteConnection, SqlitePool};
 use std::collections::BTreeSet;
@@ -20,6 +21,8 @@ pub enum WeldSort {
     MeasuredAt,
     /// Line position.
     PositionKm,
+    /// Dynamic amplification factor at the chosen speed.
+    Daf,
 }
 
 impl WeldSort {
@@ -35,6 +38,7 @@ impl WeldSort {
             "weld_id" => WeldSort::WeldId,
             "measured_at" => WeldSort::MeasuredAt,
             "position_km" => WeldSort::PositionKm,
+            "daf" => WeldSort::Daf,
             _ => return None,
         };
         Some((key, desc))
@@ -47,6 +51,7 @@ impl WeldSort {
             WeldSort::WeldId => "weld_id",
             WeldSort::MeasuredAt => "measured_at",
             WeldSort::PositionKm => "position_km",
+            WeldSort::Daf => "daf",
         }
     }
 }
@@ -69,6 +74,13 @@ pub struct WeldQuery {
     /// Only welds whose latest measurement has (true) or has no (false) data-quality warnings
     /// (welds not checked yet match neither).
     pub warnings: Option<bool>,
+    /// Only welds whose `range_column` value lies in one of these `[lower, upper)` ranges
+    /// (a bound of `None` is open; NULL values match none): the levels asked for.
+    pub ranges: Vec<(Option<f64>, Option<f64>)>,
+    /// The column `ranges` apply to (`qi` or `daf`).
+    pub range_column: WeldSort,
+    /// Only these welds (the ones whose trend reaches a level); `None` = every weld.
+    pub only_weld_ids: Option<Vec<String>>,
     /// Page size.
     pub limit: i64,
     /// Rows to skip.
@@ -114,6 +126,13 @@ pub struct WeldRow {
     /// being recomputed (migration 0005). Absent from a query = false.
     #[sqlx(default)]
     pub stale: bool,
+    /// The weld's intervention level at the line speed (set by the application from `qi` or
+    /// `daf` and the section's levels); null until computed.
+    #[sqlx(skip)]
+    pub level: Option<Level>,
+    /// With `reaching_level`: the date (YYYY-MM-DD) its trend reaches that level.
+    #[sqlx(skip)]
+    pub reaching_level_date: Option<String>,
 }
 
 /// The contact law of the largest `max_abs_force_kn` among the results `r` of one group (the
@@ -305,10 +324,141 @@ pub async fn list(pool: &SqlitePool, q: &WeldQuery) -> Result<Vec<WeldRow>, Stor
         Some(false) => qb.push(" AND +warnings_count = 0"),
         None => &mut qb,
     };
+    if !q.ranges.is_empty() {
+        let col = term(q.range_column.column());
+        let col = col.trim_start_matches(" AND ");
+        qb.push(" AND (false");
+        for (lo, hi) in &q.ranges {
+            qb.push(" OR (").push(col).push(" IS NOT NULL");
+            if let Some(lo) = lo {
+                qb.push(" AND ").push(col).push(" >= ").push_bind(*lo);
+            }
+            if let Some(hi) = hi {
+                qb.push(" AND ").push(col).push(" < ").push_bind(*hi);
+            }
+            qb.push(")");
+        }
+        qb.push(")");
+    }
+    if let Some(ids) = &q.only_weld_ids {
+        // One bound JSON array, however many welds.
+        let ids = serde_json::to_string(ids).map_err(|e| StoreError::Corrupt(e.to_string()))?;
+        qb.push(" AND +weld_id IN (SELECT value FROM json_each(")
+            .push_bind(ids)
+            .push("))");
+    }
     qb.push(" ORDER BY ").push(order_by(key, desc));
     qb.push(" LIMIT ").push_bind(q.limit);
     qb.push(" OFFSET ").push_bind(q.offset);
     Ok(qb.build_query_as().fetch_all(pool).await?)
+}
+
+/// One measurement of a weld with its results at the section's line speed (the larger of both
+/// directions): a point of the weld's trend.
+#[derive(Debug, Clone, PartialEq, Serialize, sqlx::FromRow)]
+pub struct WeldPoint {
+    /// The weld.
+    pub weld_id: String,
+    /// The measurement.
+    pub measurement_id: String,
+    /// When it was measured (UTC RFC 3339).
+    pub measured_at: String,
+    /// Max absolute inclination, sample basis (mrad).
+    pub max_abs_inclination_mrad: f64,
+    /// Max absolute inclination, 25 mm basis (mrad): what the QI is made of.
+    pub max_abs_inclination_25mm_mrad: f64,
+    /// Largest absolute force at the line speed (kN); null until computed.
+    pub max_abs_force_kn: Option<f64>,
+    /// Largest DAF at the line speed; null until computed.
+    pub daf: Option<f64>,
+    /// QI at the line speed; null until computed.
+    pub qi: Option<f64>,
+    /// Contact loss at the line speed in either direction; null until computed.
+    pub contact_loss: Option<bool>,
+    /// Data-quality warnings; null while not checked.
+    pub warnings_count: Option<i64>,
+    /// When its results were computed; null while queued.
+    pub computed_at: Option<String>,
+}
+
+/// The measurements (oldest first, per weld in weld-id order) of the welds of `section_id`
+/// with at least `min_measurements` measurements — or of the one weld `weld_id` — each with
+/// its results at the section's line speed.
+pub async fn points(
+    pool: &SqlitePool,
+    section_id: &str,
+    weld_id: Option<&str>,
+    min_measurements: i64,
+) -> Result<Vec<WeldPoint>, StoreError> {
+    let mut qb = QueryBuilder::<Sqlite>::new(
+        "SELECT m.weld_id, m.measurement_id, m.measured_at, m.max_abs_inclination_mrad, \
+         m.max_abs_inclination_25mm_mrad, MAX(r.max_abs_force_kn) AS max_abs_force_kn, \
+         MAX(r.daf) AS daf, MAX(r.qi) AS qi, MAX(r.contact_loss) AS contact_loss, \
+         json_array_length(m.warnings) AS warnings_count, m.computed_at \
+         FROM welds w JOIN sections s ON s.section_id = w.section_id \
+         JOIN measurements m ON m.section_id = w.section_id AND m.weld_id = w.weld_id \
+         LEFT JOIN results r ON r.measurement_id = m.measurement_id \
+         AND r.speed_kmh = s.line_speed_kmh WHERE w.section_id = ",
+    );
+    qb.push_bind(section_id);
+    if let Some(w) = weld_id {
+        qb.push(" AND w.weld_id = ").push_bind(w);
+    }
+    qb.push(" AND w.measurement_count >= ")
+        .push_bind(min_measurements)
+        .push(" GROUP BY m.measurement_id ORDER BY m.weld_id, m.measured_at, m.measurement_id");
+    Ok(qb.build_query_as().fetch_all(pool).await?)
+}
+
+/// Welds of `section_id` whose `column` value (at the line speed) lies in each of the
+/// `[lower, upper)` ranges (the levels' bounds), in order; NULL values count in none.
+pub async fn count_in_ranges(
+    pool: &SqlitePool,
+    section_id: &str,
+    column: WeldSort,
+    ranges: &[(Option<f64>, Option<f64>)],
+) -> Result<Vec<i64>, StoreError> {
+    if ranges.is_empty() {
+        return Ok(Vec::new());
+    }
+    let col = column.column();
+    let mut qb = QueryBuilder::<Sqlite>::new("SELECT ");
+    for (i, (lo, hi)) in ranges.iter().enumerate() {
+        if i > 0 {
+            qb.push(", ");
+        }
+        qb.push("COUNT(*) FILTER (WHERE ")
+            .push(col)
+            .push(" IS NOT NULL");
+        if let Some(lo) = lo {
+            qb.push(" AND ").push(col).push(" >= ").push_bind(*lo);
+        }
+        if let Some(hi) = hi {
+            qb.push(" AND ").push(col).push(" < ").push_bind(*hi);
+        }
+        qb.push(")");
+    }
+    qb.push(" FROM welds WHERE section_id = ")
+        .push_bind(section_id);
+    let row = qb.build().fetch_one(pool).await?;
+    (0..ranges.len())
+        .map(|i| sqlx::Row::try_get::<i64, _>(&row, i).map_err(StoreError::from))
+        .collect()
+}
+
+/// One weld's row of the list (its latest measurement at the line speed), if it exists.
+pub async fn get(
+    pool: &SqlitePool,
+    section_id: &str,
+    weld_id: &str,
+) -> Result<Option<WeldRow>, StoreError> {
+    Ok(sqlx::query_as(&format!(
+        "SELECT {ROW_COLUMNS} FROM welds WHERE section_id = ? AND weld_id = ?"
+    ))
+    .bind(section_id)
+    .bind(weld_id)
+    .fetch_optional(pool)
+    .await?)
 }
 
 /// `ORDER BY` of a sort, NULLs last, ties by ascending weld id, written as the `welds`

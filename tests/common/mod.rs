@@ -9,6 +9,7 @@ use axum::Router;
 use http_body_util::BodyExt;
 use serde_json::Value;
 use std::net::SocketAddr;
+use std::time::{Duration, Instant};
 use tempfile::TempDir;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tower::ServiceExt;
@@ -685,4 +686,112 @@ pub fn old_maintenance_list_sql(col: &str, desc: bool) -> String {
         LIMIT ?6 OFFSET ?7",
         dir = if desc { "DESC" } else { "ASC" },
     )
+}
+
+/// A service on a real socket with its workers; every answer checked against openapi.yaml.
+pub struct Live {
+    /// The service.
+    pub live: LiveApp,
+    /// Its workers, while running.
+    pub workers: Option<weldforce::jobs::WorkerHandle>,
+}
+
+impl Live {
+    pub async fn start(adjust: impl FnOnce(&mut ServiceConfig)) -> Live {
+        let live = LiveApp::start(adjust).await;
+        let workers = Some(weldforce::jobs::start_workers(&live.app.state));
+        Live { live, workers }
+    }
+
+    pub async fn stop_workers(&mut self) {
+        if let Some(w) = self.workers.take() {
+            w.shutdown(Duration::from_secs(30)).await;
+        }
+    }
+
+    pub fn start_workers(&mut self) {
+        self.workers = Some(weldforce::jobs::start_workers(&self.live.app.state));
+    }
+
+    pub fn admin(&self) -> String {
+        self.live.app.admin.clone()
+    }
+
+    pub fn read(&self) -> String {
+        self.live.app.read.clone()
+    }
+
+    /// One request over TCP; the answer is checked against openapi.yaml and is never a 500.
+    pub async fn raw(
+        &self,
+        method: &str,
+        path: &str,
+        token: &str,
+        body: Option<&Value>,
+    ) -> RawResponse {
+        let auth = format!("Bearer {token}");
+        let mut headers = vec![("Authorization", auth.as_str())];
+        if body.is_some() {
+            headers.push(("Content-Type", "application/json"));
+        }
+        let bytes = body.map_or_else(Vec::new, |v| serde_json::to_vec(v).unwrap());
+        let r = http(self.live.addr, method, path, &headers, &bytes)
+            .await
+            .unwrap();
+        assert_ne!(r.status, 500, "{method} {path}");
+        if path.starts_with("/api/") {
+            if let Err(e) = self.live.app.spec.check_response(
+                method,
+                path,
+                r.status,
+                r.header("content-type"),
+                &r.body,
+            ) {
+                panic!(
+                    "{method} {path} -> {}: {e}\n{}",
+                    r.status,
+                    String::from_utf8_lossy(&r.body)
+                );
+            }
+        }
+        r
+    }
+
+    /// A request that must succeed; its JSON.
+    pub async fn ok(&self, method: &str, path: &str, token: &str, body: Option<&Value>) -> Value {
+        let r = self.raw(method, path, token, body).await;
+        assert!(
+            (200..300).contains(&r.status),
+            "{method} {path} -> {}: {}",
+            r.status,
+            String::from_utf8_lossy(&r.body)
+        );
+        r.json()
+    }
+
+    pub async fn get(&self, path: &str) -> Value {
+        self.ok("GET", path, &self.read(), None).await
+    }
+
+    pub async fn text(&self, path: &str) -> String {
+        let r = self.raw("GET", path, &self.read(), None).await;
+        assert_eq!(r.status, 200, "{path}");
+        String::from_utf8(r.body).unwrap()
+    }
+
+    pub async fn wait_job(&self, job_id: &str) {
+        let start = Instant::now();
+        loop {
+            let j = self.get(&format!("/api/v1/jobs/{job_id}")).await;
+            if j["status"] == "succeeded" {
+                return;
+            }
+            assert_ne!(j["status"], "failed", "{j}");
+            assert!(
+                start.elapsed() < Duration::from_secs(300),
+                "job did not finish: {j}"
+            );
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
 }

@@ -50,6 +50,7 @@ pub async fn fill_section(
             vehicle: VehicleParams::default(),
             track: TrackParams::default(),
             contact_model: None,
+            levels: None,
             created_at: now.clone(),
             updated_at: now.clone(),
         },
