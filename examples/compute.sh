@@ -13,6 +13,6 @@ weldforce compute --input examples/weld.csv --speeds-kmh 40,80,140,200,300 --for
 echo '## a RAILPROF export (x vert hor) on 60E1 rail at 300 km/h'
 weldforce compute --input examples/weld-railprof.txt --rail 60E1 --speeds-kmh 300
 
-echo '## the worst weld of the demo network: the linear contact law, then auto (Hertz)'
+echo '## a weld of the Table 2 population at 300 km/h: the linear contact law, then auto (Hertz)'
 weldforce compute --input examples/weld-contact-loss.csv --rail 60E1 --speeds-kmh 300 --contact linear
 weldforce compute --input examples/weld-contact-loss.csv --rail 60E1 --speeds-kmh 300

@@ -16,19 +16,34 @@
 //! wavelength around the weld), always **micro-roughness** (white noise on the 5 mm scale,
 //! which the 5-point contact-patch filter mostly removes), and a gentle bow of the rail.
 //!
-//! The size is set by the statistics of Table 2: the maximum absolute inclination of the
+//! The size is set by a [`Population`]: the maximum absolute inclination of the
 //! 5-point-smoothed signal ([`crate::geometry::smoothed`], the same the analysis uses: the
-//! average only where its whole window lies inside the record) of a weld population is
-//! lognormal with mean 3.75 mrad and coefficient of variation ≈ 0.7.
+//! average only where its whole window lies inside the record) is lognormal, by default with
+//! the statistics of Table 2 (mean 3.75 mrad, coefficient of variation ≈ 0.7).
 //! Each weld first draws its target inclination from that lognormal, then builds a shape, then
 //! scales the shape so that its smoothed max inclination equals the target exactly (smoothing
 //! and slopes are linear, so the max absolute slope scales with the heights).
 //!
+//! # Populations by line class
+//! The paper's welds (Table 2) lie on conventional lines, and the conventional demo sections
+//! (80 and 140 km/h) keep that population, so the paper's studies stay valid on them. Welds of
+//! faster lines are accepted and ground to tighter straightness tolerances (EN 14730-2 and
+//! EN 14587 set tighter weld geometry tolerances for faster lines) and the admissible inclination
+//! falls with speed (3.2 mrad at 40 km/h to 1.0 at 300 km/h), so Table 2 on a 300 km/h line
+//! would put 92 % of its welds over the limit. [`Population::UPGRADED`] (200 km/h: mean
+//! 1.6 mrad, CoV 0.5) and [`Population::HIGH_SPEED`] (300 km/h: 0.8 mrad, CoV 0.5; three
+//! quarters dips, as flash-butt welds with profile grinding leave few proud welds or steps)
+//! are a plausible choice, not values quoted from a standard or measured on a network: they
+//! are set so that, at the line speed, about 70–75 % of the welds are below 0.8 of the
+//! admissible inclination, 10–15 % between 1.0 and 1.5 of it and 2–5 % above 1.5, the mix of
+//! a maintained network.
+//!
 //! # Network
 //! [`network`] lays out several track sections with different line speeds and rail types, a
-//! few thousand welds along them (position in km, rail side), and re-measures a share of the
-//! welds on a later date with slightly worse geometry (the same shape, grown by 3–25 %, fresh
-//! roughness), as a trolley campaign a year later would find.
+//! few thousand welds along them (position in km, rail side; each weld drawn from its section's
+//! population), and re-measures a share of the welds on a later date with slightly worse
+//! geometry (the same shape, grown by 3–25 %, fresh roughness), as a trolley campaign a year
+//! later would find.
 
 use crate::geometry::{inclinations, smooth, Profile, ProfileError, MAX_ABS_HEIGHT_MM};
 use crate::model::RailPreset;
@@ -59,6 +74,60 @@ const MAX_TARGET_MRAD: f64 = 40.0;
 pub fn lognormal_params(mean: f64, cov: f64) -> (f64, f64) {
     let s2 = (1.0 + cov * cov).ln();
     (mean.ln() - 0.5 * s2, s2.sqrt())
+}
+
+/// A weld population: the lognormal of the smoothed max inclination and the mix of weld types.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Population {
+    /// Mean of the 5-point-smoothed max absolute inclination (mrad).
+    pub mean_inclination_mrad: f64,
+    /// Coefficient of variation of that inclination.
+    pub cov_inclination: f64,
+    /// Share of dips among the welds (0..=1).
+    pub dip_share: f64,
+    /// Share of proud welds (0..=1); the rest, 1 − dips − peaks, are misalignment steps.
+    pub peak_share: f64,
+}
+
+impl Population {
+    /// The paper's Table 2: conventional lines (mean 3.75 mrad, CoV 0.7), half of the welds
+    /// dips, a quarter proud, a quarter steps.
+    pub const TABLE_2: Self = Self {
+        mean_inclination_mrad: MEAN_INCLINATION_MRAD,
+        cov_inclination: COV_INCLINATION,
+        dip_share: 0.5,
+        peak_share: 0.25,
+    };
+
+    /// An upgraded line (160–250 km/h): welds accepted and ground to a tighter straightness
+    /// than on conventional lines. A plausible choice, not a quoted standard (module docs).
+    pub const UPGRADED: Self = Self {
+        mean_inclination_mrad: 1.6,
+        cov_inclination: 0.5,
+        dip_share: 0.6,
+        peak_share: 0.2,
+    };
+
+    /// A high-speed line (above 250 km/h): mostly flash-butt welds, profile-ground, with few
+    /// proud welds and steps. A plausible choice, not a quoted standard (module docs).
+    pub const HIGH_SPEED: Self = Self {
+        mean_inclination_mrad: 0.8,
+        cov_inclination: 0.5,
+        dip_share: 0.75,
+        peak_share: 0.15,
+    };
+
+    /// The population of a line class by its line speed: up to 160 km/h conventional (Table 2),
+    /// up to 250 km/h upgraded, above that high-speed.
+    pub fn for_line_speed(line_speed_kmh: f64) -> Self {
+        if line_speed_kmh <= 160.0 {
+            Self::TABLE_2
+        } else if line_speed_kmh <= 250.0 {
+            Self::UPGRADED
+        } else {
+            Self::HIGH_SPEED
+        }
+    }
 }
 
 /// A standard normal draw (Box–Muller; one of the pair is enough here).
@@ -110,12 +179,17 @@ pub struct WeldShape {
 }
 
 impl WeldShape {
-    /// Draws a shape: type, dimensions and the optional components.
+    /// Draws a shape of the Table 2 mix of types: type, dimensions and the optional components.
     pub fn random(rng: &mut impl Rng) -> Self {
+        Self::random_of(rng, &Population::TABLE_2)
+    }
+
+    /// Draws a shape with the mix of weld types of `population`.
+    pub fn random_of(rng: &mut impl Rng, population: &Population) -> Self {
         let u: f64 = rng.random();
-        let kind = if u < 0.5 {
+        let kind = if u < population.dip_share {
             WeldKind::Dip
-        } else if u < 0.75 {
+        } else if u < population.dip_share + population.peak_share {
             WeldKind::Peak
         } else {
             WeldKind::Step
@@ -227,6 +301,7 @@ pub struct SynthWeld {
 #[derive(Debug, Clone)]
 pub struct WeldGenerator {
     rng: Pcg64,
+    population: Population,
     mu: f64,
     sigma: f64,
 }
@@ -234,17 +309,47 @@ pub struct WeldGenerator {
 impl WeldGenerator {
     /// A generator of the Table 2 population (mean 3.75 mrad, CoV 0.7).
     pub fn new(seed: u64) -> Self {
-        Self::with_distribution(seed, MEAN_INCLINATION_MRAD, COV_INCLINATION)
+        Self::with_population(seed, Population::TABLE_2)
     }
 
-    /// A generator whose max inclinations have the given mean (mrad) and CoV.
+    /// A generator whose max inclinations have the given mean (mrad) and CoV (Table 2's mix
+    /// of weld types).
     pub fn with_distribution(seed: u64, mean_mrad: f64, cov: f64) -> Self {
-        let (mu, sigma) = lognormal_params(mean_mrad, cov);
-        Self {
+        Self::with_population(
+            seed,
+            Population {
+                mean_inclination_mrad: mean_mrad,
+                cov_inclination: cov,
+                ..Population::TABLE_2
+            },
+        )
+    }
+
+    /// A generator of the given population.
+    pub fn with_population(seed: u64, population: Population) -> Self {
+        let mut g = Self {
             rng: Pcg64::seed_from_u64(seed),
-            mu,
-            sigma,
-        }
+            population,
+            mu: 0.0,
+            sigma: 0.0,
+        };
+        g.set_population(population);
+        g
+    }
+
+    /// Draws the next welds from another population, continuing the same random stream (so
+    /// that what was drawn before does not change).
+    pub fn set_population(&mut self, population: Population) {
+        let (mu, sigma) =
+            lognormal_params(population.mean_inclination_mrad, population.cov_inclination);
+        self.population = population;
+        self.mu = mu;
+        self.sigma = sigma;
+    }
+
+    /// The population the next welds are drawn from.
+    pub fn population(&self) -> &Population {
+        &self.population
     }
 
     /// Draws a target inclination (mrad) from the lognormal, within the plausible band.
@@ -261,7 +366,7 @@ impl WeldGenerator {
     pub fn next_weld(&mut self) -> SynthWeld {
         let target = self.draw_target_mrad();
         loop {
-            let shape = WeldShape::random(&mut self.rng);
+            let shape = WeldShape::random_of(&mut self.rng, &self.population);
             if let Ok(w) = self.realise(shape, target) {
                 return w;
             }
@@ -334,6 +439,9 @@ pub struct SynthSection {
     /// Kilometre post where the section begins.
     #[serde(skip)]
     pub start_km: f64,
+    /// The population its welds are drawn from (by line class).
+    #[serde(skip)]
+    pub population: Population,
 }
 
 /// One weld measurement, serialisable as an item of a JSON measurement upload.
@@ -423,6 +531,7 @@ pub fn demo_sections() -> Vec<SynthSection> {
         line_speed_kmh: v,
         rail,
         start_km: km,
+        population: Population::for_line_speed(v),
     };
     vec![
         s(
@@ -481,11 +590,18 @@ const CAMPAIGN_DAYS: i64 = 90;
 
 /// Generates the demo network ([`demo_sections`]) with the given layout.
 pub fn network(config: &NetworkConfig) -> Network {
-    let sections = demo_sections();
+    network_of(demo_sections(), config)
+}
+
+/// Generates a network of the given sections, each weld drawn from its section's population.
+pub fn network_of(sections: Vec<SynthSection>, config: &NetworkConfig) -> Network {
     let mut gen = WeldGenerator::new(config.seed);
     let mut layout = Pcg64::seed_from_u64(config.seed ^ 0x5EC7_1075);
     let mut measurements = Vec::new();
     for (si, sec) in sections.iter().enumerate() {
+        // One random stream for the whole network: the conventional sections come first and
+        // draw exactly the welds they drew before line classes had their own populations.
+        gen.set_population(sec.population);
         let mut km = sec.start_km;
         // Each section is measured along the line over the campaign, a stretch a day.
         let day_offset = (si as i64 * 11) % CAMPAIGN_DAYS;
@@ -579,6 +695,97 @@ mod tests {
         assert!((median / mu.exp() - 1.0).abs() < 0.05, "median {median}");
     }
 
+    /// The smoothed max inclinations (as the analysis measures them) and the weld types of `n`
+    /// welds of a population.
+    fn sample(population: Population, seed: u64, n: usize) -> (Vec<f64>, [usize; 3]) {
+        let mut g = WeldGenerator::with_population(seed, population);
+        let mut kinds = [0usize; 3];
+        let theta = (0..n)
+            .map(|_| {
+                let w = g.next_weld();
+                kinds[w.shape.kind as usize] += 1;
+                crate::geometry::smoothed(&w.profile, SMOOTHING_POINTS)
+                    .expect("201 samples")
+                    .inclinations()
+                    .max_abs_inclination_mrad
+            })
+            .collect();
+        (theta, kinds)
+    }
+
+    #[test]
+    fn each_line_class_has_its_population_and_high_speed_is_tighter() {
+        let sections = demo_sections();
+        for s in &sections {
+            let want = match s.line_speed_kmh as u32 {
+                80 | 140 => Population::TABLE_2,
+                200 => Population::UPGRADED,
+                _ => Population::HIGH_SPEED,
+            };
+            assert_eq!(s.population, want, "{}", s.section_id);
+        }
+        let n = 3000;
+        let mut moments = Vec::new();
+        for (pop, seed) in [
+            (Population::TABLE_2, 21),
+            (Population::UPGRADED, 22),
+            (Population::HIGH_SPEED, 23),
+        ] {
+            let (theta, kinds) = sample(pop, seed, n);
+            let (m, sd) = mean_sd(&theta);
+            // Standard errors for n = 3000: mean ≈ 1.3 % (CoV 0.7), CoV ≈ 0.03. The 0.3 mrad
+            // floor redraws ~3 % of the high-speed population: its mean rises by ~1 %.
+            assert!(
+                (m / pop.mean_inclination_mrad - 1.0).abs() < 0.05,
+                "{pop:?}: mean {m}"
+            );
+            assert!(
+                (sd / m - pop.cov_inclination).abs() < 0.08,
+                "{pop:?}: cov {}",
+                sd / m
+            );
+            let dips = kinds[WeldKind::Dip as usize] as f64 / n as f64;
+            assert!((dips - pop.dip_share).abs() < 0.04, "{pop:?}: dips {dips}");
+            moments.push((m, sd));
+        }
+        // Smaller mean and spread with speed, the high-speed link well inside Table 2.
+        assert!(moments
+            .windows(2)
+            .all(|w| w[1].0 < w[0].0 && w[1].1 < w[0].1));
+        assert!(moments[2].0 < 0.3 * moments[0].0 && moments[2].1 < 0.2 * moments[0].1);
+
+        // On the demo network: the conventional sections keep drawing Table 2, and the share of
+        // welds over the QI limit at the line speed is a maintained network's, not a crisis.
+        let net = network(&NetworkConfig::default());
+        let qi = crate::geometry::QiTable::default();
+        let over = |id: &str| {
+            let sec = net
+                .sections
+                .iter()
+                .find(|s| s.section_id == id)
+                .expect("demo section");
+            let q: Vec<f64> = net
+                .section_measurements(id)
+                .filter(|m| m.measurement_id.ends_with("-2024"))
+                .map(|m| {
+                    let p = Profile::from_heights(m.sample_interval_mm, m.heights_mm.clone())
+                        .expect("valid");
+                    let i = crate::geometry::smoothed(&p, SMOOTHING_POINTS)
+                        .expect("201 samples")
+                        .inclinations();
+                    qi.qi(i.max_abs_inclination_25mm_mrad, sec.line_speed_kmh)
+                })
+                .collect();
+            q.iter().filter(|&&v| v > 1.0).count() as f64 / q.len() as f64
+        };
+        // Measured (seed 2008): 41 % / 57 % on Table 2 at 80 / 140 km/h, 17 % at 200, 13 % at
+        // 300 km/h (91 % when the high-speed link drew Table 2).
+        assert!((0.3..0.7).contains(&over("intercity-east")));
+        for id in ["upgraded-south", "highspeed-link"] {
+            assert!((0.05..0.3).contains(&over(id)), "{id}: {}", over(id));
+        }
+    }
+
     #[test]
     fn every_profile_validates_with_mixed_shapes() {
         let mut g = WeldGenerator::new(11);
@@ -670,5 +877,68 @@ mod tests {
         assert!(net.measurements.iter().any(|m| m.rail_side == "right"));
         let json = serde_json::to_value(&net.measurements[0]).expect("serialise");
         assert!(json.get("heights_mm").is_some() && json.get("section_id").is_none());
+    }
+}
+
+/// The level mix the README quotes: `cargo test --release --lib level_mix -- --ignored
+/// --nocapture`. Per section, the latest measurement of each weld, QI at the line speed.
+#[cfg(test)]
+mod level_mix {
+    use super::*;
+    use crate::geometry::{smoothed, QiTable};
+
+    /// Shares (%) ok / alert / intervention / immediate and of QI > 1, per section and for
+    /// the network. The default levels (0.8 / 1.0 / 1.5 of θ_adm, lower bounds inclusive) are
+    /// repeated here: the levels live in `stats`, above this layer.
+    fn report(label: &str, sections: Vec<SynthSection>) {
+        let net = network_of(sections, &NetworkConfig::default());
+        let table = QiTable::default();
+        let pct = |c: &[usize; 5], n: usize| c.map(|k| 100.0 * k as f64 / n.max(1) as f64);
+        let (mut total, mut welds) = ([0usize; 5], 0);
+        eprintln!("{label}: section, θ mean / CoV (mrad), QI > 1, ok / alert / intervention / immediate (%)");
+        for s in &net.sections {
+            let ms: Vec<&SynthMeasurement> = net.section_measurements(&s.section_id).collect();
+            let (mut c, mut theta) = ([0usize; 5], Vec::new());
+            for (i, m) in ms.iter().enumerate() {
+                if ms.get(i + 1).is_some_and(|next| next.weld_id == m.weld_id) {
+                    continue;
+                }
+                let p = Profile::from_heights(m.sample_interval_mm, m.heights_mm.clone())
+                    .expect("valid");
+                let inc = smoothed(&p, SMOOTHING_POINTS)
+                    .expect("201 samples")
+                    .inclinations();
+                let q = table.qi(inc.max_abs_inclination_25mm_mrad, s.line_speed_kmh);
+                theta.push(inc.max_abs_inclination_mrad);
+                c[[0.8, 1.0, 1.5].iter().filter(|&&l| q >= l).count()] += 1;
+                c[4] += usize::from(q > 1.0);
+            }
+            let n = theta.len() as f64;
+            let mean = theta.iter().sum::<f64>() / n;
+            let sd = (theta.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+            let f = pct(&c, theta.len());
+            eprintln!(
+                "  {:>15} {:>3} km/h: θ {mean:.2} / {:.2}, QI>1 {:.1}, {:.1} / {:.1} / {:.1} / {:.1}",
+                s.section_id, s.line_speed_kmh, sd / mean, f[4], f[0], f[1], f[2], f[3]
+            );
+            (0..5).for_each(|k| total[k] += c[k]);
+            welds += theta.len();
+        }
+        let f = pct(&total, welds);
+        eprintln!(
+            "  {:>24}: QI>1 {:.1}, {:.1} / {:.1} / {:.1} / {:.1}",
+            "network", f[4], f[0], f[1], f[2], f[3]
+        );
+    }
+
+    #[test]
+    #[ignore = "prints the README's figures"]
+    fn print_level_mix_per_section() {
+        report("demo populations by line class", demo_sections());
+        let mut table2 = demo_sections();
+        table2
+            .iter_mut()
+            .for_each(|s| s.population = Population::TABLE_2);
+        report("Table 2 on every section (before)", table2);
     }
 }

@@ -10,7 +10,7 @@
 
 mod common;
 
-use common::{Live, LiveApp};
+use common::{dip, Live, LiveApp};
 use serde_json::{json, Value};
 use std::time::{Duration, Instant};
 use weldforce::analysis::{model_fingerprint, AnalysisConfig};
@@ -21,20 +21,6 @@ use weldforce::model::{ContactChoice, ContactModel, Direction, Engine, ModelPara
 const LINE_KMH: f64 = 140.0;
 /// Table 1's static wheel load (kN).
 const Q_KN: f64 = 112.5;
-
-/// Heights of a 1 m record at 5 mm with a 40 mm wide dip of `depth_mm` in the middle.
-fn dip(depth_mm: f64) -> Vec<f64> {
-    (0..201)
-        .map(|i| {
-            let x = i as f64 * 5.0;
-            if (480.0..520.0).contains(&x) {
-                -depth_mm
-            } else {
-                0.0
-            }
-        })
-        .collect()
-}
 
 /// The three welds of every section here: (weld id, dip depth in mm).
 const WELDS: [(&str, f64); 3] = [("big", 0.8), ("mid", 0.2), ("small", 0.05)];

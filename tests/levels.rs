@@ -8,23 +8,10 @@
 
 mod common;
 
-use common::Live;
+use common::{dip, Live};
 use serde_json::{json, Value};
 
 const LINE_KMH: f64 = 140.0;
-
-fn dip(depth_mm: f64) -> Vec<f64> {
-    (0..201)
-        .map(|i| {
-            let x = i as f64 * 5.0;
-            if (480.0..520.0).contains(&x) {
-                -depth_mm
-            } else {
-                0.0
-            }
-        })
-        .collect()
-}
 
 fn item(weld: &str, at: &str, depth: f64) -> Value {
     json!({

@@ -3,6 +3,8 @@
 //! with the built binary on PATH — the service one against a fresh `weldforce serve` and
 //! against `weldforce demo`.
 
+mod common;
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -190,18 +192,7 @@ impl Service {
 
 /// An admin token made with `weldforce token create` on the database at `db`.
 fn admin_token(db: &Path) -> String {
-    let out = Command::new(BIN)
-        .args(["token", "create", "--scope", "admin", "--database"])
-        .arg(db)
-        .env_remove("WELDFORCE_DATABASE")
-        .output()
-        .expect("run token create");
-    assert!(
-        out.status.success(),
-        "token create: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).trim().to_string()
+    common::cli_token(db, "admin")
 }
 
 /// `http://HOST:PORT` from the text after `http://` up to the first `/`, `,` or space.

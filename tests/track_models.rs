@@ -12,7 +12,7 @@ use weldforce::analysis::AnalysisConfig;
 use weldforce::geometry::Profile;
 use weldforce::model::{ContactChoice, Engine, ModelParams, TrackPreset};
 use weldforce::stats::regression::fit_through_origin;
-use weldforce::synth::{network, NetworkConfig};
+use weldforce::synth::{demo_sections, network_of, NetworkConfig, Population};
 
 const PRESETS: [TrackPreset; 3] = [
     TrackPreset::Paper,
@@ -58,10 +58,19 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 #[test]
 fn damping_brings_the_peaks_back_to_the_weld_and_gamma_towards_the_paper() {
-    let net = network(&NetworkConfig {
-        welds_per_section: 300,
-        ..NetworkConfig::default()
-    });
+    // The demo network's layout with the paper's Table 2 welds on every section (the demo
+    // draws tighter welds on its 200 and 300 km/h lines): the study compares with Table 2.
+    let mut sections = demo_sections();
+    for s in &mut sections {
+        s.population = Population::TABLE_2;
+    }
+    let net = network_of(
+        sections,
+        &NetworkConfig {
+            welds_per_section: 300,
+            ..NetworkConfig::default()
+        },
+    );
     let speeds = [40.0, 80.0, 140.0, 300.0];
     // The support study is made with the paper's linear contact, like the paper's own tables.
     let cfg = AnalysisConfig {

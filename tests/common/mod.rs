@@ -795,3 +795,18 @@ impl Live {
         }
     }
 }
+
+/// Heights of a 1 m record at 5 mm with a 40 mm wide dip of `depth_mm` in the middle: every
+/// slope, the QI and (linearly) the forces scale with the depth.
+pub fn dip(depth_mm: f64) -> Vec<f64> {
+    (0..201)
+        .map(|i| {
+            let x = i as f64 * 5.0;
+            if (480.0..520.0).contains(&x) {
+                -depth_mm
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
