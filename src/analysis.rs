@@ -293,7 +293,7 @@ fn speed_result(
         },
         contact_model: model,
         contact_loss_ms: s.contact_loss_s * 1e3,
-        outside_linear_range: daf > 2.0,
+        outside_linear_range: crate::model::daf_outside_linear_range(daf),
         qi,
     }
 }

@@ -412,6 +412,12 @@ fn sign_in_pages_links_and_exports_over_http() {
         }
         for h in hrefs(&html) {
             assert!(h.starts_with('/'), "{path}: link {h} stays on this service");
+            // A page with a query (a sort, a filter, a speed) is checked but not crawled from:
+            // its links are its base page's with other parameters, a closure of many thousands.
+            if path.contains('?') && h.starts_with("/dashboard/sections/") {
+                continue;
+            }
+            let h = h.split('#').next().unwrap_or(&h).to_string();
             if seen.insert(h.clone()) {
                 queue.push_back(h);
             }
@@ -731,6 +737,7 @@ fn pages_in_headless_chromium() {
         links.extend(hrefs(&dom));
         browser.screenshot(&url, &shots.join(format!("{name}.png")), *height);
     }
+    maintenance_in_the_browser(&demo, &browser, &shots);
     browser.screenshot(
         &demo.url("/dashboard/sign-in"),
         &shots.join("sign-in.png"),
@@ -745,6 +752,165 @@ fn pages_in_headless_chromium() {
         assert_eq!(r.status, 200, "GET {l}");
     }
     eprintln!("screenshots in {}", shots.display());
+}
+
+/// The weld ids of a page's maintenance list, in table order.
+fn table_welds(html: &str) -> Vec<String> {
+    html.split("<tr data-weld=\"")
+        .skip(1)
+        .filter_map(|p| p.split('"').next())
+        .map(str::to_string)
+        .collect()
+}
+
+/// The `href` of the element carrying `marker`, unescaped, without its fragment.
+fn href_with(html: &str, marker: &str) -> Option<String> {
+    let at = html.find(marker)?;
+    let tag = &html[html[..at].rfind('<')?..at + html[at..].find('>')?];
+    let h = tag.split("href=\"").nth(1)?.split('"').next()?;
+    Some(h.replace("&amp;", "&").split('#').next()?.to_string())
+}
+
+/// The weld ids of the API's list of `section` for `query`.
+fn api_list(demo: &Demo, section: &str, query: &str) -> Vec<String> {
+    let r = demo.get(&format!("/api/v1/sections/{section}/welds?{query}"));
+    assert_eq!(r.status, 200, "{query}: {}", r.text());
+    let v: serde_json::Value = serde_json::from_slice(&r.body).expect("json");
+    v["items"]
+        .as_array()
+        .expect("items")
+        .iter()
+        .filter_map(|w| w["weld_id"].as_str().map(str::to_string))
+        .collect()
+}
+
+/// Sort, filter and follow a weld's trend as a reader does, in the browser: the section page
+/// opens with the list; click the QI header; tick two levels and submit (a GET form: the URL
+/// it submits); open a weld whose trend crosses a level and see the projection.
+fn maintenance_in_the_browser(demo: &Demo, browser: &Browser, shots: &Path) {
+    let section = "intercity-east";
+    let (dom, console) = browser.dump(&demo.url(&format!("/dashboard/sections/{section}")));
+    assert!(console.is_empty(), "console: {console:?}");
+    let list_at = dom
+        .find("id=\"maintenance\"")
+        .expect("the maintenance list");
+    let first_chart = dom.find("class=\"chart\"").expect("charts");
+    assert!(
+        list_at < first_chart,
+        "the page opens with the list, charts below"
+    );
+    assert_eq!(
+        table_welds(&dom),
+        api_list(demo, section, ""),
+        "worst first"
+    );
+
+    // Click the QI header: descending by QI, as the API sorts it.
+    let by_qi = href_with(&dom, "data-sort=\"qi\"").expect("QI header link");
+    let (sorted, console) = browser.dump(&demo.url(&by_qi));
+    assert!(console.is_empty(), "console: {console:?}");
+    assert!(sorted.contains("aria-sort=\"descending\""), "{by_qi}");
+    assert_eq!(table_welds(&sorted), api_list(demo, section, "sort=-qi"));
+
+    // Tick "intervention" and "immediate" in the filter form and submit it.
+    for level in ["intervention", "immediate"] {
+        assert!(
+            sorted.contains(&format!("name=\"level\" value=\"{level}\"")),
+            "a {level} checkbox"
+        );
+    }
+    let submitted = format!(
+        "/dashboard/sections/{section}?sort=-qi&level=intervention&level=immediate&qi_gt=\
+         &force_gt_kn=&contact_loss=&warnings=&reaching_level=&within_days="
+    );
+    let (filtered, console) = browser.dump(&demo.url(&submitted));
+    assert!(console.is_empty(), "console: {console:?}");
+    let want = api_list(demo, section, "sort=-qi&level=intervention,immediate");
+    assert_eq!(table_welds(&filtered), want);
+    let csv = href_with(&filtered, "id=\"export-csv\"").expect("export link");
+    assert!(
+        csv.contains("level=intervention%2Cimmediate")
+            && csv.contains("sort=-qi")
+            && !csv.contains("within_days"),
+        "the export has exactly the filters: {csv}"
+    );
+    browser.screenshot(
+        &demo.url(&submitted),
+        &shots.join("section-filtered.png"),
+        1400,
+    );
+
+    // A weld whose trend crosses a level (any section): its page shows the projection.
+    let sections = [
+        "regional-north",
+        "intercity-east",
+        "intercity-west",
+        "upgraded-south",
+        "highspeed-link",
+    ];
+    let crossing = sections.iter().find_map(|s| {
+        api_list(demo, s, "reaching_level=immediate&within_days=36525")
+            .into_iter()
+            .next()
+            .map(|w| (s.to_string(), w))
+    });
+    let found = crossing.is_some();
+    let (s, w) = match crossing {
+        Some(c) => c,
+        None => {
+            // No weld of this demo worsens: at least a re-measured weld's trend is shown.
+            let r = demo.get("/api/v1/export/welds.json?speed_kmh=140");
+            let v: serde_json::Value = serde_json::from_slice(&r.body).expect("json");
+            let t = v
+                .as_array()
+                .and_then(|a| a.iter().find(|r| r["measurement_count"] == 2))
+                .cloned()
+                .expect("a re-measured weld");
+            (
+                t["section_id"].as_str().expect("s").to_string(),
+                t["weld_id"].as_str().expect("w").to_string(),
+            )
+        }
+    };
+    // Follow the weld's link from its section's list.
+    let weld_path = format!("/dashboard/sections/{s}/welds/{w}");
+    let (list, _) = browser.dump(&demo.url(&format!("/dashboard/sections/{s}?sort=weld_id")));
+    assert!(
+        hrefs(&list).contains(&weld_path),
+        "the list links {weld_path}"
+    );
+    let (bad, _) = browser.dump(&demo.url(&format!("/dashboard/sections/{s}?weld_id=x")));
+    assert!(
+        bad.contains("Bad request"),
+        "an unknown list parameter is a 400 page"
+    );
+    let (wdom, console) = browser.dump(&demo.url(&weld_path));
+    assert!(console.is_empty(), "{weld_path}: console {console:?}");
+    assert!(
+        wdom.contains("id=\"trend\""),
+        "{weld_path}: the trend section"
+    );
+    let trend_chart = charts(&wdom)
+        .into_iter()
+        .find(|(id, _)| id == "trend")
+        .expect("the trend chart");
+    assert!(trend_chart.1, "the trend chart has points");
+    let detail = demo.get(&format!("/api/v1/sections/{s}/welds/{w}"));
+    let detail: serde_json::Value = serde_json::from_slice(&detail.body).expect("json");
+    if found {
+        let date = detail["trend"]["projected_level_dates"]["immediate"]
+            .as_str()
+            .expect("a projected date");
+        assert!(
+            wdom.contains(&format!("data-level=\"immediate\">{date}<")),
+            "{weld_path}: the projected date {date}"
+        );
+        assert!(
+            wdom.contains("projection (trend)"),
+            "{weld_path}: the projection drawn"
+        );
+    }
+    browser.screenshot(&demo.url(&weld_path), &shots.join("weld-trend.png"), 2400);
 }
 
 // ---------------------------------------------------------------------------------------------

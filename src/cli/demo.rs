@@ -256,9 +256,10 @@ async fn run_demo(
     Ok(())
 }
 
-/// Default log filter of the demo: per-request lines (target `weldforce::http`, INFO) would
-/// bury the sign-in link under the seeding's uploads; 5xx answers are WARN and still shown.
-const DEMO_LOG_FILTER: &str = "info,weldforce::http=warn";
+/// Default log filter of the demo: warnings only. Per-request lines (target `weldforce::http`,
+/// INFO) and the start-up notes would bury the sign-in link, which comes first; 5xx answers and
+/// failures are WARN or ERROR and still shown. `RUST_LOG=info` brings the request log back.
+const DEMO_LOG_FILTER: &str = "warn";
 
 /// Installs the demo's log subscriber: text on stderr, `RUST_LOG` or [`DEMO_LOG_FILTER`].
 fn init_logging() {

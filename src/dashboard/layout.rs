@@ -4,6 +4,7 @@
 //! JavaScript.
 
 use crate::model::ContactModel;
+use crate::stats::Level;
 use maud::{html, Markup, PreEscaped};
 use std::fmt::Write as _;
 
@@ -142,6 +143,55 @@ pub fn cards(items: &[(&str, String)]) -> Markup {
     }
 }
 
+/// Summary cards whose values are markup (links, badges): (label, value) pairs.
+pub fn cards_markup(items: &[(&str, Markup)]) -> Markup {
+    html! {
+        div class="cards" {
+            @for (k, v) in items {
+                div class="card" {
+                    div class="k" { (k) }
+                    div class="v" { (v) }
+                }
+            }
+        }
+    }
+}
+
+/// What a level means in practice: guidance for planning, not a standard.
+pub fn level_meaning(level: Level) -> &'static str {
+    match level {
+        Level::Ok => "below the alert level: nothing to do",
+        Level::Alert => "monitor: measure again at the next campaign",
+        Level::Intervention => "plan grinding within the maintenance cycle",
+        Level::Immediate => "act now: grind or restrict speed",
+    }
+}
+
+/// A weld's intervention level as a badge: its name in words on a colour (never colour
+/// alone), its meaning as the tooltip; "–" while not computed.
+pub fn level_badge(level: Option<Level>) -> Markup {
+    html! {
+        @match level {
+            Some(l) => span class={ "level level-" (l.as_str()) }
+                title={ "level " (l.as_str()) ": " (level_meaning(l)) } { (l.as_str()) },
+            None => span class="muted" title="no level until the results are computed" { "–" },
+        }
+    }
+}
+
+/// The model-validity note of a linear result with DAF above 2: the linear contact spring
+/// (Eq. 36) is outside its range there. A note on the model, not a fault of the weld, so it
+/// is styled as information.
+pub fn nonlinear_note() -> Markup {
+    html! {
+        span class="note validity"
+            title="model note: DAF above 2, outside the range where the linear contact spring \
+                   (Eq. 36) is valid; the nonlinear Hertz contact is the valid model here" {
+            "non-linear (model note)"
+        }
+    }
+}
+
 /// A QI value, marked when above 1 (the weld fails the standard).
 pub fn qi_cell(qi: Option<f64>) -> Markup {
     html! {
@@ -209,7 +259,7 @@ pub fn flags(
             " "
         }
         @if non_linear {
-            span class="flag warn" title="DAF above 2: outside the linear Hertz range" { "non-linear" }
+            (nonlinear_note())
         }
     }
 }
@@ -255,6 +305,13 @@ mod tests {
         let hertz = flags(true, true, ContactModel::Hertz, Some(2.0)).into_string();
         assert!(hertz.contains("the wheel leaves the rail for 2.00 ms"));
         assert!(!hertz.contains("non-linear"), "no linear range for Hertz");
+        assert!(
+            linear.contains("note validity") && !linear.contains("flag warn"),
+            "non-linear is a model note, not a warning: {linear}"
+        );
+        let b = level_badge(Some(Level::Intervention)).into_string();
+        assert!(b.contains("level level-intervention") && b.contains(">intervention<"));
+        assert!(level_badge(None).into_string().contains("–"));
         assert!(contact_cell(Some(ContactModel::Hertz))
             .into_string()
             .contains("flag hertz"));

@@ -94,6 +94,8 @@ impl From<AppError> for PageError {
             AppError::Internal(m) => PageError::Internal(m),
             AppError::Unavailable(m) => PageError::Unavailable(m),
             AppError::NotFound(m) => PageError::NotFound(m),
+            // A parameter the page passed on to a use case (the list's filters, a cursor).
+            AppError::BadRequest(m, _) | AppError::Unprocessable(m, _) => PageError::BadRequest(m),
             other => PageError::Denied(other.status(), other.to_string()),
         }
     }

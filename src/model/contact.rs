@@ -91,9 +91,17 @@ impl ContactChoice {
     }
 }
 
+/// Largest DAF = (Q + max F)/Q of the linear model's validity (Eq. 37).
+pub const LINEAR_MAX_DAF: f64 = 2.0;
+
+/// A DAF beyond the linear model's validity (Eq. 37).
+pub fn daf_outside_linear_range(daf: f64) -> bool {
+    daf > LINEAR_MAX_DAF
+}
+
 /// The linear model's own validity (Eq. 37): DAF = (Q + max F)/Q ≤ 2 and min F ≥ −Q.
 pub fn linear_is_valid(max_n: f64, min_n: f64, q_n: f64) -> bool {
-    (q_n + max_n) / q_n <= 2.0 && min_n >= -q_n
+    !daf_outside_linear_range((q_n + max_n) / q_n) && min_n >= -q_n
 }
 
 impl fmt::Display for ContactChoice {

@@ -8,7 +8,9 @@ mod params;
 mod response;
 mod transfer;
 
-pub use contact::{linear_is_valid, ContactChoice, ContactModel};
+pub use contact::{
+    daf_outside_linear_range, linear_is_valid, ContactChoice, ContactModel, LINEAR_MAX_DAF,
+};
 pub use engine::{
     low_frequency_peak_hz, pulse_force_spectrum, snap_interval_m, CacheUsage, Direction, Engine,
     ForceSummary, KernelCache, ModelError, TimeHistory, DEFAULT_KERNEL_CACHE_BYTES,

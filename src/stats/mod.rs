@@ -22,13 +22,13 @@ pub use forecast::{
     forecast, Dispersion, Forecast, ForecastError, ForecastInput, GammaSource, SpeedForecast,
     MIN_WELDS_FOR_NETWORK_GAMMA, PAPER_GAMMA, STATIC_WHEEL_LOAD_KN,
 };
+pub use levels::{Level, LevelBasis, LevelCounts, LevelError, LevelScheme};
 pub use lognormal::{Density, LognormalFit};
 pub use population::{
     population_statistics, ByDirection, DirectionStats, ForceRecord, MeanForceVsSpeed, PooledGamma,
     PopulationInput, PopulationStatistics, QuantityStats, RunDirection, SpeedColumn, SpeedStats,
     StatsOptions,
 };
-pub use levels::{Level, LevelBasis, LevelCounts, LevelError, LevelScheme};
 pub use regression::{GammaEstimate, LineFit};
 pub use trend::{LinearTrend, DAYS_PER_YEAR, MIN_TREND_SPAN_DAYS};
 

@@ -5,7 +5,8 @@ use crate::app::statistics::StatisticsAnswer;
 use crate::app::AppError;
 use crate::app::AppState;
 use crate::dashboard::layout::{
-    cards, contact_cell, figure, flags, num, page, pct, qi_cell, section_href, weld_href,
+    cards, contact_cell, figure, flags, level_badge, num, page, pct, qi_cell, section_href,
+    url_encode, weld_href,
 };
 use crate::dashboard::svg::{colour, Chart, LegendPos, Mark, Series};
 use crate::dashboard::{html_response, reader, PageError};
@@ -14,6 +15,7 @@ use crate::stats::forecast::{
     forecast, Dispersion, Forecast, ForecastInput, GammaSource, PAPER_GAMMA,
 };
 use crate::stats::PopulationStatistics;
+use crate::stats::{Level, LevelCounts};
 use crate::store::views::{self as queries, Progress, SectionOverview, WorstWeld};
 use axum::extract::{OriginalUri, State};
 use axum::http::{HeaderMap, StatusCode};
@@ -37,6 +39,8 @@ struct OverviewData {
     net: Arc<StatisticsAnswer>,
     /// Statistics per section, in the order of `sections`.
     per_section: Vec<Arc<StatisticsAnswer>>,
+    /// Welds per intervention level per section, in the order of `sections`.
+    levels: Vec<LevelCounts>,
     /// Welds of the network.
     n_welds_total: i64,
     forecast: ForecastView,
@@ -79,8 +83,16 @@ async fn load(state: &AppState, signed_in: bool) -> Result<OverviewData, PageErr
     // The network's and each section's statistics: cached, shared with the API.
     let net = statistics_of(state, None).await?;
     let mut per_section = Vec::with_capacity(sections.len());
+    let mut levels = Vec::with_capacity(sections.len());
     for s in &sections {
         per_section.push(statistics_of(state, Some(&s.section_id)).await?);
+        // A section deleted since the overview was read counts no welds.
+        levels.push(
+            match crate::store::sections::get(db, &s.section_id).await? {
+                Some(sec) => crate::app::maintenance::level_counts(state, &sec).await?,
+                None => LevelCounts::default(),
+            },
+        );
     }
     let n_welds_total: i64 = sections.iter().map(|s| s.welds).sum();
     let forecast = forecast_view(&state.config.speeds_kmh, &net, &sections, n_welds_total);
@@ -92,6 +104,7 @@ async fn load(state: &AppState, signed_in: bool) -> Result<OverviewData, PageErr
         worst,
         net,
         per_section,
+        levels,
         n_welds_total,
         forecast,
     })
@@ -175,9 +188,17 @@ fn render(d: &OverviewData) -> Markup {
                 nonlinear_text(d.net.response.nonlinear_welds, d.net.response.nonlinear_welds_any_speed),
             ),
             ("Welds with data-quality warnings", warned.to_string()),
+            (
+                "Welds at intervention / immediate",
+                format!(
+                    "{} / {}",
+                    d.levels.iter().map(|c| c.intervention).sum::<i64>(),
+                    d.levels.iter().map(|c| c.immediate).sum::<i64>()
+                ),
+            ),
         ]))
         h2 { "Track sections" }
-        (sections_table(&d.sections, &d.per_section))
+        (sections_table(&d.sections, &d.per_section, &d.levels))
         h2 id="worst" { "Worst welds" }
         p class="lead" {
             "Largest dynamic force at each section's line speed (either running direction), \
@@ -218,7 +239,11 @@ fn progress_notice(p: &Progress) -> Markup {
     }
 }
 
-fn sections_table(sections: &[SectionOverview], stats: &[Arc<StatisticsAnswer>]) -> Markup {
+fn sections_table(
+    sections: &[SectionOverview],
+    stats: &[Arc<StatisticsAnswer>],
+    levels: &[LevelCounts],
+) -> Markup {
     html! {
         div class="scroll" {
             table {
@@ -232,6 +257,9 @@ fn sections_table(sections: &[SectionOverview], stats: &[Arc<StatisticsAnswer>])
                         th { "Computed" }
                         th { "Mean max inclination (mrad)" }
                         th { "Pooled γ (kN per m/s·mrad)" }
+                        @for l in Level::ALL.iter().rev() {
+                            th { (level_badge(Some(*l))) }
+                        }
                         th { "QI > 1" }
                         th { "Contact loss" }
                         th { "Nonlinear contact" }
@@ -239,7 +267,7 @@ fn sections_table(sections: &[SectionOverview], stats: &[Arc<StatisticsAnswer>])
                     }
                 }
                 tbody {
-                    @for (s, st) in sections.iter().zip(stats) {
+                    @for ((s, st), lc) in sections.iter().zip(stats).zip(levels) {
                         @let sh = |k: i64| (s.computed > 0).then(|| k as f64 / s.computed as f64);
                         tr {
                             td class="l" {
@@ -254,6 +282,16 @@ fn sections_table(sections: &[SectionOverview], stats: &[Arc<StatisticsAnswer>])
                             td { (s.computed) }
                             td { (num(s.mean_inclination_mrad, 2)) }
                             td { (pooled_gamma_text(&st.response.statistics, DirChoice::Forward)) }
+                            @for l in Level::ALL.iter().rev() {
+                                td {
+                                    a href={
+                                        (section_href(&s.section_id)) "?level=" (url_encode(l.as_str()))
+                                        "#maintenance"
+                                    } title={ "welds of " (s.name) " at " (l.as_str()) } {
+                                        (lc.get(*l))
+                                    }
+                                }
+                            }
                             td { (pct(sh(s.qi_over_1))) }
                             td { (pct(sh(s.contact_loss))) }
                             td { (st.response.nonlinear_welds) }
@@ -270,7 +308,7 @@ fn sections_table(sections: &[SectionOverview], stats: &[Arc<StatisticsAnswer>])
                     }
                     @if sections.is_empty() {
                         tr {
-                            td class="l muted" colspan="12" {
+                            td class="l muted" colspan="16" {
                                 "No sections yet: create one with POST /api/v1/sections."
                             }
                         }

@@ -4,35 +4,46 @@
 use super::{
     bad_query, nav, param, pooled_gamma_text, stale_notice, statistics_of, DirChoice, Pairs,
 };
-use crate::app::maintenance::WeldListQuery;
+use crate::app::maintenance::{WeldListQuery, WeldPage};
 use crate::app::statistics::{PopulationSamples, StatisticsAnswer};
-use crate::app::validate::encode_cursor;
+use crate::app::validate::decode_cursor;
 use crate::app::AppError;
 use crate::app::AppState;
 use crate::dashboard::layout::{
-    cards, contact_cell, figure, flags, num, page, qi_cell, section_href, url_encode, weld_href,
+    cards, cards_markup, contact_cell, figure, flags, level_badge, level_meaning, num, page,
+    qi_cell, section_href, url_encode, weld_href,
 };
 use crate::dashboard::svg::{colour, Chart, LegendPos, Mark, Series};
 use crate::dashboard::{html_response, reader, PageError};
 use crate::http::RequireRead;
 use crate::model::ContactChoice;
+use crate::model::ContactModel;
 use crate::stats::{DirectionStats, PopulationStatistics, QuantityStats};
+use crate::stats::{Level, LevelCounts};
 use crate::store;
 use crate::store::sections::Section;
 use crate::store::views as queries;
 use crate::store::welds::WeldRow;
-use axum::extract::{OriginalUri, Path, State};
-use axum::http::{HeaderMap, StatusCode};
+use axum::extract::{OriginalUri, Path, Query, State};
+use axum::http::{HeaderMap, StatusCode, Uri};
 use axum::response::Response;
 use maud::{html, Markup};
 use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::sync::Arc;
 
-/// Rows of the maintenance list per page.
+/// Rows of the maintenance list per page (unless the query names a `limit`).
 const LIST_PAGE: i64 = 50;
 /// Most points drawn in one scatter chart (the fits use every weld).
 const MAX_SCATTER_POINTS: usize = 2000;
+/// Welds of the "crossing intervention within a year" list shown on the page (the link to the
+/// filtered list has them all).
+const CROSSING_SHOWN: usize = 10;
+/// Welds the crossing list counts at most (one page of the list).
+const CROSSING_COUNTED: i64 = 1000;
+/// The section page's own query keys; every other key is the maintenance list's, named and
+/// checked as the API's `GET /api/v1/sections/{id}/welds` names and checks them.
+const PAGE_KEYS: [&str; 1] = ["direction"];
 
 /// Everything a section page shows.
 struct SectionData {
@@ -50,21 +61,27 @@ struct SectionData {
     n_stale: i64,
     /// Welds whose latest measurement has data-quality warnings.
     n_warned: i64,
+    /// Welds per intervention level at the line speed.
+    levels: LevelCounts,
     /// The section's statistics (cached, the API's numbers) and the welds behind them.
     answer: Arc<StatisticsAnswer>,
     /// The scatter of each speed of the statistics, in their order.
     scatters: Vec<Scatter>,
     /// Weld id per measurement row id of the points drawn (links from the charts).
     weld_ids: HashMap<i64, String>,
-    /// One page of the maintenance list.
-    list: Vec<WeldRow>,
-    page_no: i64,
+    /// The maintenance list as the page's query asks (the API's answer).
+    list: WeldPage,
+    /// The list's query pairs, normalised (the links and the export carry them).
+    list_pairs: Vec<(String, String)>,
+    /// Rows before this page (numbering).
+    offset: i64,
+    /// Welds not at intervention yet whose trend crosses it within a year (first page).
+    crossing: WeldPage,
     dir: DirChoice,
-    /// The list's data-quality filter (`warnings=true|false`), if any.
-    warnings: Option<bool>,
 }
 
-/// `GET /dashboard/sections/{section_id}`: Figs. 11/13–17, Table 2 and the maintenance list.
+/// `GET /dashboard/sections/{section_id}`: the maintenance list (the API's query parameters),
+/// then Figs. 11/13–17, Table 2 and the regressions.
 pub(crate) async fn section(
     State(state): State<AppState>,
     uri: OriginalUri,
@@ -76,26 +93,66 @@ pub(crate) async fn section(
     let signed_in = reader(auth, &uri, &headers)?;
     bad_query(&q)?;
     let dir = DirChoice::parse(param(&q, "direction"))?;
-    let page_no: i64 = match param(&q, "page") {
-        None => 0,
-        Some(p) => p
-            .parse::<i64>()
-            .ok()
-            .filter(|p| (0..=1_000_000).contains(p))
-            .ok_or_else(|| PageError::BadRequest(format!("page '{p}' is not a page number")))?,
-    };
-    let warnings = match param(&q, "warnings") {
-        None => None,
-        Some("true") => Some(true),
-        Some("false") => Some(false),
-        Some(o) => {
-            return Err(PageError::BadRequest(format!(
-                "warnings '{o}' is not one of true, false"
-            )))
-        }
-    };
-    let data = load(&state, section_id, dir, page_no, warnings, signed_in).await?;
+    let pairs = q.map(|q| q.0).unwrap_or_default();
+    let list_pairs = list_pairs(&pairs);
+    let data = load(&state, section_id, dir, list_pairs, signed_in).await?;
     Ok(html_response(StatusCode::OK, render(&data)))
+}
+
+/// The maintenance list's part of the page's query, normalised: the page's own keys left out,
+/// empty values dropped (an empty form field means "any"), repeated `level` values (the
+/// form's checkboxes) joined with commas as the API takes them. Other keys stay as given, so
+/// a repeated or unknown one fails as it does in the API.
+fn list_pairs(pairs: &[(String, String)]) -> Vec<(String, String)> {
+    let mut out: Vec<(String, String)> = Vec::new();
+    for (k, v) in pairs {
+        if PAGE_KEYS.contains(&k.as_str()) || v.trim().is_empty() {
+            continue;
+        }
+        match out.iter_mut().find(|(ok, _)| k == "level" && ok == "level") {
+            Some((_, levels)) => {
+                levels.push(',');
+                levels.push_str(v);
+            }
+            None => out.push((k.clone(), v.clone())),
+        }
+    }
+    out
+}
+
+/// `pairs` as a query string (percent-encoded, no leading `?`).
+fn query_string(pairs: &[(String, String)]) -> String {
+    pairs
+        .iter()
+        .map(|(k, v)| format!("{}={}", url_encode(k), url_encode(v)))
+        .collect::<Vec<_>>()
+        .join("&")
+}
+
+/// `pairs` without the keys `drop`, with `(key, value)` of `set` replacing or appended.
+fn with_pairs(
+    pairs: &[(String, String)],
+    drop: &[&str],
+    set: &[(&str, &str)],
+) -> Vec<(String, String)> {
+    let mut out: Vec<(String, String)> = pairs
+        .iter()
+        .filter(|(k, _)| !drop.contains(&k.as_str()) && !set.iter().any(|(s, _)| s == k))
+        .cloned()
+        .collect();
+    out.extend(set.iter().map(|(k, v)| (k.to_string(), v.to_string())));
+    out
+}
+
+/// The list query of `pairs`, read exactly as the API reads its query string (same names,
+/// same checks); a bad one is a 400 page.
+fn list_query(pairs: &[(String, String)]) -> Result<WeldListQuery, PageError> {
+    let uri: Uri = format!("/?{}", query_string(pairs))
+        .parse()
+        .map_err(|e| PageError::BadRequest(format!("query string: {e}")))?;
+    Query::<WeldListQuery>::try_from_uri(&uri)
+        .map(|q| q.0)
+        .map_err(|e| PageError::BadRequest(format!("query string: {}", e.body_text())))
 }
 
 /// Fetches what a section page shows (the data side; no HTML here).
@@ -103,14 +160,30 @@ async fn load(
     state: &AppState,
     section_id: String,
     dir: DirChoice,
-    page_no: i64,
-    warnings: Option<bool>,
+    list_pairs: Vec<(String, String)>,
     signed_in: bool,
 ) -> Result<SectionData, PageError> {
     let db = &state.db;
     let Some(sec) = store::sections::get(db, &section_id).await? else {
         return Err(PageError::NotFound(format!("no section '{section_id}'")));
     };
+    // The list first: a bad parameter is reported before any statistics are computed.
+    let mut query = list_query(&list_pairs)?;
+    query.limit = query.limit.or(Some(LIST_PAGE));
+    let offset = decode_cursor(query.cursor.as_deref())?;
+    let list = crate::app::maintenance::list(state, &section_id, query).await?;
+    let crossing = crate::app::maintenance::list(
+        state,
+        &section_id,
+        WeldListQuery {
+            reaching_level: Some(Level::Intervention.as_str().into()),
+            within_days: Some(365.0),
+            limit: Some(CROSSING_COUNTED),
+            ..WeldListQuery::default()
+        },
+    )
+    .await?;
+    let levels = crate::app::maintenance::level_counts(state, &sec).await?;
     let (n_meas, n_welds) = store::sections::counts(db, &section_id).await?;
     let n_stale = crate::app::staleness::stale_measurements(state, Some(&section_id)).await?;
     let n_warned = queries::welds_with_warnings(db, &section_id).await?;
@@ -130,19 +203,6 @@ async fn load(
     drawn.sort_unstable();
     drawn.dedup();
     let weld_ids = weld_ids_of(state, &section_id, &drawn).await?;
-    // The maintenance list of the API, worst first at the line speed.
-    let list = crate::app::maintenance::list(
-        state,
-        &section_id,
-        WeldListQuery {
-            limit: Some(LIST_PAGE),
-            cursor: (page_no > 0).then(|| encode_cursor(page_no * LIST_PAGE)),
-            warnings,
-            ..WeldListQuery::default()
-        },
-    )
-    .await?
-    .items;
     Ok(SectionData {
         signed_in,
         section_id,
@@ -152,13 +212,15 @@ async fn load(
         n_welds,
         n_stale,
         n_warned,
+        levels,
         answer,
         scatters,
         weld_ids,
         list,
-        page_no,
+        list_pairs,
+        offset,
+        crossing,
         dir,
-        warnings,
     })
 }
 
@@ -268,8 +330,16 @@ fn render(d: &SectionData) -> Markup {
                 ),
             ),
         ]))
-        // Direction selector (works without JS; the select also submits itself with JS).
+        (level_cards(d))
+        (maintenance_list(d))
+        (crossing_block(d))
+        h2 id="population" { "The section's population" }
+        // Direction selector (works without JS; the select also submits itself with JS). The
+        // list's query travels along, so the list stays as it was.
         form class="inline" method="get" action=(section_href(section_id)) {
+            @for (k, v) in &d.list_pairs {
+                input type="hidden" name=(k) value=(v);
+            }
             label {
                 "Running direction"
                 select name="direction" data-autosubmit {
@@ -323,7 +393,6 @@ fn render(d: &SectionData) -> Markup {
         }
         h2 id="regression" { "Regression of force on inclination" }
         (regression_table(st, dir))
-        (maintenance_list(d))
         p {
             "Export this section: "
             a href={ "/api/v1/export/welds.csv?section_id=" (enc) } { "CSV" } " · "
@@ -335,64 +404,239 @@ fn render(d: &SectionData) -> Markup {
     page(&sec.name, &nav(&nav_items), d.signed_in, body)
 }
 
-/// The maintenance list: one page of welds, worst first, with links to the next pages.
+/// Link to the section page with the list query `pairs` (and the page's direction).
+fn list_href(d: &SectionData, pairs: &[(String, String)]) -> String {
+    let mut all = Vec::new();
+    if d.dir != DirChoice::Forward {
+        all.push(("direction".to_string(), d.dir.as_str().to_string()));
+    }
+    all.extend_from_slice(pairs);
+    let base = section_href(&d.section_id);
+    match query_string(&all) {
+        q if q.is_empty() => format!("{base}#maintenance"),
+        q => format!("{base}?{q}#maintenance"),
+    }
+}
+
+/// Link to the API's export of every weld the list's filters select (no paging keys).
+fn export_href(d: &SectionData, ext: &str) -> String {
+    let pairs = with_pairs(&d.list_pairs, &["limit", "cursor"], &[]);
+    let base = format!("/api/v1/sections/{}/welds.{ext}", url_encode(&d.section_id));
+    match query_string(&pairs) {
+        q if q.is_empty() => base,
+        q => format!("{base}?{q}"),
+    }
+}
+
+/// The value of `key` in the list's query.
+fn list_value<'a>(d: &'a SectionData, key: &str) -> Option<&'a str> {
+    d.list_pairs
+        .iter()
+        .rev()
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v.as_str())
+}
+
+/// Welds per level, each count linking to the list filtered by that level.
+fn level_cards(d: &SectionData) -> Markup {
+    let items: Vec<(String, Markup)> = Level::ALL
+        .iter()
+        .rev()
+        .map(|&l| {
+            let href = list_href(d, &[("level".into(), l.as_str().into())]);
+            (
+                format!("Welds at {} ({})", l.as_str(), level_meaning(l)),
+                html! { a href=(href) { (d.levels.get(l)) } " " (level_badge(Some(l))) },
+            )
+        })
+        .collect();
+    let refs: Vec<(&str, Markup)> = items.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
+    cards_markup(&refs)
+}
+
+/// A sortable column header: a link that sorts by `key` (toggling the direction when the list
+/// is sorted by it already), marked with `aria-sort` when it is the current sort.
+fn sort_header(d: &SectionData, key: &str, first_desc: bool, label: &str, left: bool) -> Markup {
+    let current = d.list.sort.as_str();
+    let (active, desc) = match current.strip_prefix('-') {
+        Some(k) => (k == key, true),
+        None => (current.trim_start_matches('+') == key, false),
+    };
+    let next_desc = if active { !desc } else { first_desc };
+    let value = if next_desc {
+        format!("-{key}")
+    } else {
+        key.to_string()
+    };
+    let href = list_href(
+        d,
+        &with_pairs(&d.list_pairs, &["cursor"], &[("sort", value.as_str())]),
+    );
+    let aria = active.then_some(if desc { "descending" } else { "ascending" });
+    let arrow = match (active, desc) {
+        (false, _) => "",
+        (true, true) => " ▼",
+        (true, false) => " ▲",
+    };
+    html! {
+        th class=[left.then_some("l")] aria-sort=[aria] {
+            a href=(href) data-sort=(key) title={ "sort by " (key) } { (label) (arrow) }
+        }
+    }
+}
+
+/// The filter form: GET with the API's parameter names; works without JavaScript.
+fn filter_form(d: &SectionData) -> Markup {
+    let levels: Vec<&str> = list_value(d, "level")
+        .map(|v| v.split(',').map(str::trim).collect())
+        .unwrap_or_default();
+    let tri = |key: &str| list_value(d, key).unwrap_or("");
+    // Keys the form has no field for travel as hidden fields (the sort, a page size, a speed).
+    let fields = [
+        "level",
+        "qi_gt",
+        "force_gt_kn",
+        "contact_loss",
+        "warnings",
+        "reaching_level",
+        "within_days",
+        "cursor",
+    ];
+    html! {
+        form class="inline filters" id="filters" method="get"
+            action={ (section_href(&d.section_id)) "#maintenance" } {
+            @if d.dir != DirChoice::Forward {
+                input type="hidden" name="direction" value=(d.dir.as_str());
+            }
+            @for (k, v) in d.list_pairs.iter().filter(|(k, _)| !fields.contains(&k.as_str())) {
+                input type="hidden" name=(k) value=(v);
+            }
+            fieldset {
+                legend { "Level" }
+                @for l in Level::ALL {
+                    label class="check" {
+                        input type="checkbox" name="level" value=(l.as_str())
+                            checked[levels.contains(&l.as_str())];
+                        (level_badge(Some(l)))
+                    }
+                }
+            }
+            label {
+                "QI above"
+                input type="number" name="qi_gt" step="any" min="0" size="6"
+                    value=[list_value(d, "qi_gt")];
+            }
+            label {
+                "Max |F| above (kN)"
+                input type="number" name="force_gt_kn" step="any" size="6"
+                    value=[list_value(d, "force_gt_kn")];
+            }
+            label {
+                "Contact loss"
+                select name="contact_loss" {
+                    option value="" selected[tri("contact_loss").is_empty()] { "any" }
+                    option value="true" selected[tri("contact_loss") == "true"] { "with" }
+                    option value="false" selected[tri("contact_loss") == "false"] { "without" }
+                }
+            }
+            label {
+                "Data-quality warnings"
+                select name="warnings" {
+                    option value="" selected[tri("warnings").is_empty()] { "any" }
+                    option value="true" selected[tri("warnings") == "true"] { "with" }
+                    option value="false" selected[tri("warnings") == "false"] { "without" }
+                }
+            }
+            label {
+                "Trend crosses"
+                select name="reaching_level" {
+                    option value="" selected[tri("reaching_level").is_empty()] { "–" }
+                    @for l in [Level::Alert, Level::Intervention, Level::Immediate] {
+                        option value=(l.as_str()) selected[tri("reaching_level") == l.as_str()] {
+                            (l.as_str())
+                        }
+                    }
+                }
+            }
+            label {
+                "within (days, default 365)"
+                input type="number" name="within_days" step="any" min="1" size="5"
+                    placeholder="365" value=[list_value(d, "within_days")];
+            }
+            button class="primary" type="submit" { "Filter" }
+            a href=(list_href(d, &[])) { "clear" }
+        }
+    }
+}
+
+/// The non-linear model note of a list row: the force came from the linear spring with a DAF
+/// above 2, the range where the stored results flag `outside_linear_range`
+/// ([`crate::analysis::SpeedResult`]).
+fn row_outside_linear_range(w: &WeldRow) -> bool {
+    w.contact_model == Some(ContactModel::Linear)
+        && w.daf.is_some_and(crate::model::daf_outside_linear_range)
+}
+
+/// The maintenance list: the API's list for the page's query — sortable headers, the filter
+/// form, paging with the cursor, exports of exactly what is filtered.
 fn maintenance_list(d: &SectionData) -> Markup {
     let section_id = d.section_id.as_str();
-    let base = section_href(section_id);
-    let dir = d.dir.as_str();
-    // The filter travels with the page links.
-    let filter = match d.warnings {
-        Some(w) => format!("&warnings={w}"),
-        None => String::new(),
-    };
-    let shown = match d.warnings {
-        Some(true) => " Only welds with data-quality warnings.",
-        Some(false) => " Only welds without data-quality warnings.",
-        None => "",
-    };
+    let reaching = list_value(d, "reaching_level");
+    let first_page = with_pairs(&d.list_pairs, &["cursor"], &[]);
+    let next_page = d
+        .list
+        .next_cursor
+        .as_deref()
+        .map(|c| with_pairs(&d.list_pairs, &[], &[("cursor", c)]));
+    let cols = if reaching.is_some() { 14 } else { 13 };
     html! {
         h2 id="maintenance" { "Maintenance list" }
         p class="lead" {
             (format!(
-                "Welds by largest dynamic force at the line speed ({} km/h, either direction), \
-                 latest measurement, worst first (Contact: the law that made the force). \
-                 Page {}.{shown}",
-                num(Some(d.sec.line_speed_kmh), 0),
-                d.page_no + 1
+                "One row per weld (its latest measurement) at {} km/h{}, sorted by {}. Levels \
+                 on {} at the line speed: alert from {}, intervention from {}, immediate from {} \
+                 (guidance, not a standard). Contact: the law that made the force.",
+                num(Some(d.list.speed_kmh), 0),
+                if (d.list.speed_kmh - d.sec.line_speed_kmh).abs() < 1e-9 { " (line speed)" } else { "" },
+                d.list.sort,
+                d.list.levels.basis.as_str(),
+                d.list.levels.alert,
+                d.list.levels.intervention,
+                d.list.levels.immediate,
             ))
-            " Show: "
-            a href={ (base) "?direction=" (dir) "#maintenance" } { "all" } " · "
-            a href={ (base) "?direction=" (dir) "&warnings=true#maintenance" } {
-                (format!("with warnings ({})", d.n_warned))
-            } " · "
-            a href={ (base) "?direction=" (dir) "&warnings=false#maintenance" } { "without" }
         }
+        (filter_form(d))
         div class="scroll" {
-            table {
+            table id="weld-list" {
                 thead {
                     tr {
                         th { "#" }
-                        th class="l" { "Weld" }
-                        th { "Position (km)" }
+                        (sort_header(d, "weld_id", false, "Weld", true))
+                        (sort_header(d, "level", true, "Level", true))
+                        (sort_header(d, "position_km", false, "Position (km)", false))
                         th class="l" { "Rail" }
-                        th class="l" { "Measured" }
+                        (sort_header(d, "measured_at", true, "Measured", true))
                         th { "Measurements" }
                         th { "Max inclination 25 mm (mrad)" }
-                        th { "Max |F| (kN)" }
+                        (sort_header(d, "max_abs_force_kn", true, "Max |F| (kN)", false))
                         th class="l" { "Contact" }
-                        th { "DAF" }
-                        th { "QI" }
+                        (sort_header(d, "daf", true, "DAF", false))
+                        (sort_header(d, "qi", true, "QI", false))
+                        @if let Some(l) = reaching {
+                            th class="l" { "Reaches " (l) }
+                        }
                         th class="l" { "Flags" }
                         th { "Warnings" }
                     }
                 }
                 tbody {
-                    @for (i, w) in d.list.iter().enumerate() {
-                        tr {
-                            td { (d.page_no * LIST_PAGE + i as i64 + 1) }
+                    @for (i, w) in d.list.items.iter().enumerate() {
+                        tr data-weld=(w.weld_id) {
+                            td { (d.offset + i as i64 + 1) }
                             td class="l" {
                                 a href=(weld_href(section_id, &w.weld_id)) { (w.weld_id) }
                             }
+                            td class="l" { (level_badge(w.level)) }
                             td { (num(w.position_km, 3)) }
                             td class="l" { (w.rail_side.as_deref().unwrap_or("–")) }
                             td class="l" { (w.measured_at.get(..10).unwrap_or(&w.measured_at)) }
@@ -402,13 +646,20 @@ fn maintenance_list(d: &SectionData) -> Markup {
                             (contact_cell(w.contact_model))
                             td { (num(w.daf, 2)) }
                             (qi_cell(w.qi))
+                            @if reaching.is_some() {
+                                td class="l" {
+                                    a href={ (weld_href(section_id, &w.weld_id)) "#trend" } {
+                                        (w.reaching_level_date.as_deref().unwrap_or("–"))
+                                    }
+                                }
+                            }
                             td class="l" {
                                 @if w.computed_at.is_none() {
                                     span class="muted" { "queued" }
                                 } @else {
                                     (flags(
                                         w.contact_loss.unwrap_or(false),
-                                        false,
+                                        row_outside_linear_range(w),
                                         w.contact_model.unwrap_or_default(),
                                         w.contact_loss_ms,
                                     ))
@@ -423,19 +674,80 @@ fn maintenance_list(d: &SectionData) -> Markup {
                             }
                         }
                     }
-                    @if d.list.is_empty() {
-                        tr { td class="l muted" colspan="13" { "No welds on this page." } }
+                    @if d.list.items.is_empty() {
+                        tr { td class="l muted" colspan=(cols) { "No welds match these filters." } }
                     }
                 }
             }
         }
-        p {
-            @if d.page_no > 0 {
-                a href={ (base) "?direction=" (dir) (filter) "&page=" (d.page_no - 1) } { "← previous page" }
-                " "
+        p class="pager" {
+            @if d.offset > 0 {
+                a href=(list_href(d, &first_page)) rel="first" { "← first page" }
             }
-            @if d.list.len() as i64 == LIST_PAGE {
-                a href={ (base) "?direction=" (dir) (filter) "&page=" (d.page_no + 1) } { "next page →" }
+            @if let Some(next) = &next_page {
+                a href=(list_href(d, next)) rel="next" { "next page →" }
+            }
+            "Export exactly these welds (every page): "
+            a href=(export_href(d, "csv")) id="export-csv" { "CSV" } " · "
+            a href=(export_href(d, "json")) id="export-json" { "JSON" }
+        }
+    }
+}
+
+/// The welds whose trend crosses the intervention level within a year: the first few, and a
+/// link to the list filtered that way with their count.
+fn crossing_block(d: &SectionData) -> Markup {
+    let items = &d.crossing.items;
+    let count = if d.crossing.next_cursor.is_some() {
+        format!("more than {}", items.len())
+    } else {
+        items.len().to_string()
+    };
+    let href = list_href(
+        d,
+        &[
+            ("reaching_level".into(), "intervention".into()),
+            ("within_days".into(), "365".into()),
+        ],
+    );
+    html! {
+        h2 id="crossing" { "Crossing intervention within a year" }
+        p class="lead" {
+            "Welds not at intervention yet whose trend over their measurements (least squares of "
+            (d.crossing.levels.basis.as_str()) " at the line speed) reaches it within 365 days: "
+            a href=(href) id="crossing-link" { (count) " weld(s)" }
+            ". Welds measured once have no trend."
+        }
+        @if !items.is_empty() {
+            div class="scroll" {
+                table {
+                    thead {
+                        tr {
+                            th class="l" { "Weld" }
+                            th class="l" { "Level" }
+                            th { "QI" }
+                            th { "Measurements" }
+                            th class="l" { "Reaches intervention" }
+                        }
+                    }
+                    tbody {
+                        @for w in items.iter().take(CROSSING_SHOWN) {
+                            tr {
+                                td class="l" {
+                                    a href=(weld_href(&d.section_id, &w.weld_id)) { (w.weld_id) }
+                                }
+                                td class="l" { (level_badge(w.level)) }
+                                (qi_cell(w.qi))
+                                td { (w.measurement_count) }
+                                td class="l" {
+                                    a href={ (weld_href(&d.section_id, &w.weld_id)) "#trend" } {
+                                        (w.reaching_level_date.as_deref().unwrap_or("–"))
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
             }
         }
     }
@@ -909,6 +1221,32 @@ mod tests {
         assert!(sc.rowids.len() <= MAX_SCATTER_POINTS);
         assert_eq!(sc.rowids.len(), sc.points.len());
         assert_eq!(sc.xmax, 96.0);
+    }
+
+    #[test]
+    fn the_list_query_is_the_apis_with_the_forms_checkboxes_joined() {
+        let p = |v: &[(&str, &str)]| -> Vec<(String, String)> {
+            v.iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect()
+        };
+        let got = list_pairs(&p(&[
+            ("direction", "both"),
+            ("level", "alert"),
+            ("qi_gt", ""),
+            ("level", "immediate"),
+            ("sort", "-qi"),
+        ]));
+        assert_eq!(got, p(&[("level", "alert,immediate"), ("sort", "-qi")]));
+        assert_eq!(query_string(&got), "level=alert%2Cimmediate&sort=-qi");
+        let q = list_query(&got).expect("the API's names");
+        assert_eq!(q.level.as_deref(), Some("alert,immediate"));
+        assert!(matches!(
+            list_query(&p(&[("colour", "red")])),
+            Err(PageError::BadRequest(_))
+        ));
+        let next = with_pairs(&got, &["sort"], &[("cursor", "abc")]);
+        assert_eq!(next, p(&[("level", "alert,immediate"), ("cursor", "abc")]));
     }
 
     #[test]

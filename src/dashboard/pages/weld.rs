@@ -4,17 +4,19 @@
 use super::{bad_query, nav, param, Pairs};
 use crate::analysis::{History, SpeedResult};
 use crate::app::history::{self, MAX_HISTORY_WORK};
+use crate::app::welds::{self as weld_use_case, WeldDetail};
 use crate::app::AppError;
 use crate::app::AppState;
 use crate::dashboard::layout::{
-    cards, contact_cell, contact_model_text, figure, flags, num, page, qi_cell, section_href,
-    url_encode, weld_href,
+    cards, cards_markup, contact_cell, contact_model_text, figure, flags, level_badge,
+    level_meaning, num, page, qi_cell, section_href, url_encode, weld_href,
 };
 use crate::dashboard::svg::{colour, Chart, LegendPos, Mark, Series};
 use crate::dashboard::{html_response, reader, PageError};
 use crate::geometry::{Profile, QualityWarning, Smoothed};
 use crate::http::RequireRead;
 use crate::model::{ContactModel, Direction};
+use crate::stats::Level;
 use crate::store;
 use crate::store::measurements::MeasurementMeta;
 use crate::store::sections::Section;
@@ -62,6 +64,8 @@ struct WeldData {
     smoothed: Smoothed,
     /// Points of the running average (the chart's legend says so).
     smoothing_points: usize,
+    /// The weld over time: its latest row, level, measurements with their levels, trend.
+    detail: WeldDetail,
 }
 
 /// `GET /dashboard/sections/{section_id}/welds/{weld_id}`: geometry (Fig. 10), force history,
@@ -146,6 +150,7 @@ async fn load(
         )));
     };
     let results = store::results::for_measurement(db, &chosen.measurement_id).await?;
+    let detail = weld_use_case::detail(state, &section_id, &weld_id).await?;
     let speeds = state.config.speeds_for(sec.line_speed_kmh);
     let speed = selection.speed_kmh?.unwrap_or(sec.line_speed_kmh);
     let direction = selection.direction?;
@@ -172,6 +177,7 @@ async fn load(
         profile: wh.profile,
         smoothed: wh.smoothed,
         smoothing_points,
+        detail,
     })
 }
 
@@ -180,12 +186,39 @@ fn render(d: &WeldData) -> Markup {
     let (sec, meta, hist) = (&d.sec, &d.meta, &d.hist);
     let (section_id, weld_id) = (d.section_id.as_str(), d.weld_id.as_str());
     let here = weld_href(section_id, weld_id);
-    let fmax = hist
-        .force_kn
+    // The card shows the stored result of the speed and direction shown — the numbers of the
+    // results table — and the plotted history (sampled instants) only where none is stored.
+    let stored = d
+        .results
         .iter()
-        .copied()
-        .fold(f64::NEG_INFINITY, f64::max);
-    let fmin = hist.force_kn.iter().copied().fold(f64::INFINITY, f64::min);
+        .find(|r| (r.speed_kmh - d.speed).abs() < 1e-9 && r.direction == d.direction);
+    let force_range = match stored {
+        Some(r) => format!(
+            "{} … {} kN",
+            num(Some(r.min_force_kn), 1),
+            num(Some(r.max_force_kn), 1)
+        ),
+        None => {
+            let fmax = hist
+                .force_kn
+                .iter()
+                .copied()
+                .fold(f64::NEG_INFINITY, f64::max);
+            let fmin = hist.force_kn.iter().copied().fold(f64::INFINITY, f64::min);
+            format!(
+                "{} … {} kN (plotted history, not stored)",
+                num(Some(fmin), 1),
+                num(Some(fmax), 1)
+            )
+        }
+    };
+    let chosen_level = d
+        .detail
+        .measurements
+        .iter()
+        .find(|m| m.point.measurement_id == d.chosen.measurement_id)
+        .and_then(|m| m.level);
+    let is_latest = d.detail.latest.measurement_id == d.chosen.measurement_id;
     let line_qi = d
         .results
         .iter()
@@ -224,6 +257,17 @@ fn render(d: &WeldData) -> Markup {
                  results are written; the charts are computed on demand with the current model."
             }
         }
+        (cards_markup(&[
+            (
+                if is_latest { "Level at line speed" } else { "Level of this measurement" },
+                html! {
+                    (level_badge(chosen_level))
+                    @if !is_latest {
+                        " (latest: " (level_badge(d.detail.latest.level)) ")"
+                    }
+                },
+            ),
+        ]))
         (cards(&[
             (
                 "Max inclination (5 mm)",
@@ -234,12 +278,11 @@ fn render(d: &WeldData) -> Markup {
                 format!("{} mrad", num(Some(meta.max_abs_inclination_25mm_mrad), 2)),
             ),
             ("QI at line speed", num(line_qi, 2)),
-            (
-                "Force range at this speed",
-                format!("{} … {} kN", num(Some(fmin), 1), num(Some(fmax), 1)),
-            ),
+            ("Force range at this speed", force_range),
             ("Contact model at this speed", contact_model_text(hist.contact_model).to_string()),
         ]))
+        (trend_block(d))
+        h2 id="measurement" { "This measurement" }
         // Selection form.
         form class="inline" method="get" action=(here) {
             @if d.history_list.len() > 1 {
@@ -347,38 +390,12 @@ fn render(d: &WeldData) -> Markup {
                 }
             }
         }
-        // Re-measurements.
-        h2 { "Measurements of this weld" }
-        div class="scroll" {
-            table {
-                thead {
-                    tr {
-                        th class="l" { "Measured" }
-                        th class="l" { "Measurement" }
-                        th { "Max inclination (mrad)" }
-                        th { "Max inclination 25 mm (mrad)" }
-                        th { "QI at line speed" }
-                    }
-                }
-                tbody {
-                    @for m in d.history_list.iter().rev() {
-                        tr {
-                            td class="l" { (m.measured_at) }
-                            td class="l" {
-                                a href={ (here) "?measurement_id=" (url_encode(&m.measurement_id)) } {
-                                    (m.measurement_id)
-                                }
-                            }
-                            td { (num(Some(m.max_abs_inclination_mrad), 2)) }
-                            td { (num(Some(m.max_abs_inclination_25mm_mrad), 2)) }
-                            (qi_cell(m.line_speed_qi))
-                        }
-                    }
-                }
-            }
-        }
         p {
             "API: "
+            a href={
+                "/api/v1/sections/" (url_encode(section_id)) "/welds/" (url_encode(weld_id))
+            } { "weld with trend (JSON)" }
+            " · "
             a href={ "/api/v1/measurements/" (enc) } { "measurement (JSON)" }
             " · "
             a href={
@@ -397,6 +414,248 @@ fn render(d: &WeldData) -> Markup {
         d.signed_in,
         body,
     )
+}
+
+/// Years drawn past the latest measurement at most: later crossings are in the table only.
+const PROJECTION_YEARS_DRAWN: f64 = 10.0;
+
+/// A calendar year with its fraction (the trend chart's x axis) of days since 1970-01-01.
+fn year_of(days: f64) -> f64 {
+    1970.0 + days / 365.25
+}
+
+/// A rate per year with its sign and unit; "–" without a trend.
+fn rate_text(v: Option<f64>, digits: usize, unit: &str) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:+.digits$}{unit} per year"),
+        _ => "–".into(),
+    }
+}
+
+/// The weld's level and trend: rates, projected level dates, the chart of the level basis
+/// over time with the level lines and the projection, and every measurement.
+fn trend_block(d: &WeldData) -> Markup {
+    let (dt, levels) = (&d.detail.trend, &d.detail.levels);
+    let here = weld_href(&d.section_id, &d.weld_id);
+    let latest_level = d.detail.latest.level;
+    let basis = levels.basis.as_str();
+    let why_none = if dt.measurements < 2 {
+        "measured once: a trend needs two measurements at least 30 days apart"
+    } else if dt.span_days < 30.0 {
+        "its measurements are less than 30 days apart"
+    } else {
+        "no trend of the level basis yet (results not computed)"
+    };
+    let date_cell = |l: Level| -> Markup {
+        match (dt.projected_level_dates.get(l), latest_level) {
+            (Some(date), _) => html! { span class="projected" data-level=(l.as_str()) { (date) } },
+            (None, Some(now)) if now >= l => html! { span class="muted" { "reached" } },
+            (None, _) if dt.basis.is_some() => {
+                html! { span class="muted" { "not reached (flat or falling)" } }
+            }
+            (None, _) => html! { span class="muted" { "–" } },
+        }
+    };
+    html! {
+        h2 id="trend" { "Level and trend" }
+        p class="lead" {
+            (format!(
+                "Levels on {basis} at the line speed ({} km/h): alert from {}, intervention from \
+                 {}, immediate from {} — guidance for planning, not a standard. The trend is the \
+                 least-squares line over the weld's {} measurement(s) ({:.0} days).",
+                num(Some(d.detail.line_speed_kmh), 0),
+                levels.alert,
+                levels.intervention,
+                levels.immediate,
+                dt.measurements,
+                dt.span_days,
+            ))
+            @if let Some(l) = latest_level {
+                " Now: " (level_badge(Some(l))) " — " (level_meaning(l)) "."
+            }
+        }
+        (cards(&[
+            (
+                "Inclination trend (25 mm)",
+                rate_text(dt.inclination_rate_mrad_per_year, 2, " mrad"),
+            ),
+            ("Force trend (line speed)", rate_text(dt.force_rate_kn_per_year, 1, " kN")),
+            ("QI trend", rate_text(dt.qi_rate_per_year, 3, "")),
+            ("DAF trend", rate_text(dt.daf_rate_per_year, 3, "")),
+        ]))
+        @if dt.basis.is_none() {
+            p class="muted" id="no-trend" { "No projection: " (why_none) "." }
+        }
+        div class="scroll" {
+            table id="projected-dates" {
+                thead {
+                    tr {
+                        @for l in [Level::Alert, Level::Intervention, Level::Immediate] {
+                            th class="l" { "Reaches " (level_badge(Some(l))) }
+                        }
+                    }
+                }
+                tbody {
+                    tr {
+                        @for l in [Level::Alert, Level::Intervention, Level::Immediate] {
+                            td class="l" { (date_cell(l)) }
+                        }
+                    }
+                }
+            }
+        }
+        @if let Some(chart) = trend_chart(d) {
+            div class="charts" { (chart) }
+        }
+        h3 { "Measurements of this weld" }
+        div class="scroll" {
+            table id="weld-measurements" {
+                thead {
+                    tr {
+                        th class="l" { "Measured" }
+                        th class="l" { "Measurement" }
+                        th { "Max inclination (mrad)" }
+                        th { "Max inclination 25 mm (mrad)" }
+                        th { "Max |F| at line speed (kN)" }
+                        th { "DAF" }
+                        th { "QI" }
+                        th class="l" { "Level" }
+                        th class="l" { "Contact loss" }
+                        th { "Warnings" }
+                    }
+                }
+                tbody {
+                    @for m in d.detail.measurements.iter().rev() {
+                        @let p = &m.point;
+                        tr {
+                            td class="l" { (p.measured_at) }
+                            td class="l" {
+                                a href={ (here) "?measurement_id=" (url_encode(&p.measurement_id)) } {
+                                    (p.measurement_id)
+                                }
+                                @if p.measurement_id == d.chosen.measurement_id {
+                                    " " span class="muted" { "(shown)" }
+                                }
+                            }
+                            td { (num(Some(p.max_abs_inclination_mrad), 2)) }
+                            td { (num(Some(p.max_abs_inclination_25mm_mrad), 2)) }
+                            td { (num(p.max_abs_force_kn, 1)) }
+                            td { (num(p.daf, 2)) }
+                            (qi_cell(p.qi))
+                            td class="l" { (level_badge(m.level)) }
+                            td class="l" {
+                                @match p.contact_loss {
+                                    Some(true) => span class="flag bad" { "contact loss" },
+                                    Some(false) => span class="muted" { "no" },
+                                    None => span class="muted" { "–" },
+                                }
+                            }
+                            td { (p.warnings_count.map(|n| n.to_string()).unwrap_or_else(|| "–".into())) }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The level basis per measurement over time with the level lines and, with a trend, the
+/// projection: from the latest measurement to the fitted line's crossing of each level at the
+/// projected dates of the answer. `None` while no measurement has the basis computed.
+fn trend_chart(d: &WeldData) -> Option<Markup> {
+    let (dt, levels) = (&d.detail.trend, &d.detail.levels);
+    let basis = levels.basis.as_str();
+    let pts: Vec<(f64, f64)> = d
+        .detail
+        .measurements
+        .iter()
+        .filter_map(|m| {
+            let t = weld_use_case::days_of(&m.point.measured_at)?;
+            let v = levels.value_of(m.point.qi, m.point.daf)?;
+            Some((year_of(t), v))
+        })
+        .collect();
+    let &(x_last, v_last) = pts.last()?;
+    let x_first = pts.first().map_or(x_last, |p| p.0);
+    let crossings: Vec<(f64, f64)> = [Level::Alert, Level::Intervention, Level::Immediate]
+        .into_iter()
+        .filter_map(|l| {
+            let date = dt.projected_level_dates.get(l)?;
+            let t = weld_use_case::days_of_date(date)?;
+            Some((year_of(t), levels.threshold(l)?))
+        })
+        .collect();
+    // The projection as drawn: cut where it leaves the drawn years.
+    let x_end = x_last + PROJECTION_YEARS_DRAWN;
+    let mut projection = vec![(x_last, v_last)];
+    for &(x, v) in &crossings {
+        let &(px, pv) = projection.last()?;
+        if x <= x_end {
+            projection.push((x, v));
+        } else {
+            if x > px {
+                projection.push((x_end, pv + (v - pv) * (x_end - px) / (x - px)));
+            }
+            break;
+        }
+    }
+    let shown: Vec<(f64, f64)> = crossings.iter().copied().filter(|c| c.0 <= x_end).collect();
+    let x_hi = projection
+        .iter()
+        .map(|p| p.0)
+        .fold(x_last, f64::max)
+        .max(x_last + 0.5);
+    let mut chart = Chart::new(
+        &format!(
+            "{} per measurement, levels and projection",
+            basis.to_uppercase()
+        ),
+        "year",
+        &format!("{basis} at the line speed (–)"),
+    )
+    .id("trend")
+    .legend(LegendPos::Below)
+    .x_range(x_first - 0.25, x_hi + 0.25)
+    .y_at_least(0.0)
+    .series(Series {
+        name: format!("{basis} per measurement"),
+        colour: colour(0).into(),
+        mark: Mark::Points(4.0),
+        points: pts,
+        links: vec![],
+    });
+    if projection.len() > 1 {
+        chart = chart.series(Series {
+            name: "projection (trend)".into(),
+            colour: colour(1).into(),
+            mark: Mark::Dashed,
+            points: projection,
+            links: vec![],
+        });
+    }
+    if !shown.is_empty() {
+        chart = chart.series(Series {
+            name: "projected level dates".into(),
+            colour: colour(1).into(),
+            mark: Mark::Points(3.0),
+            points: shown,
+            links: vec![],
+        });
+    }
+    for l in [Level::Alert, Level::Intervention, Level::Immediate] {
+        if let Some(t) = levels.threshold(l) {
+            chart = chart.hline(t, &format!("{} {t}", l.as_str()));
+        }
+    }
+    let caption = match dt.basis {
+        Some(_) => format!(
+            "Points: the {basis} of each measurement. Dashed: from the latest measurement to the \
+             fitted line's crossing of each level at its projected date (drawn up to \
+             {PROJECTION_YEARS_DRAWN:.0} years ahead)."
+        ),
+        None => format!("Points: the {basis} of each measurement; no trend to project."),
+    };
+    Some(figure(chart.render(), &caption))
 }
 
 /// The data-quality warnings of the measurement shown: a table when there are any, one line
