@@ -1692,7 +1692,7 @@ components:
     Measurement:
       type: object
       additionalProperties: false
-      required: [measurement_id, section_id, weld_id, measured_at, position_km, rail_side, sample_interval_mm, x0_mm, samples, max_abs_inclination_mrad, max_abs_inclination_25mm_mrad, line_speed_kmh, line_speed_qi, computed_at, created_at, warnings, model_fingerprint, stale, status, job_id, error, results]
+      required: [measurement_id, section_id, weld_id, measured_at, position_km, rail_side, sample_interval_mm, x0_mm, samples, max_abs_inclination_mrad, max_abs_inclination_25mm_mrad, line_speed_kmh, line_speed_qi, computed_at, created_at, warnings, model_fingerprint, stale, status, job_id, error, results, level]
       properties:
         measurement_id: {type: string}
         section_id: {type: string}
@@ -1733,6 +1733,7 @@ components:
         status: {type: string, enum: [computed, queued, running, failed]}
         job_id: {type: [string, 'null']}
         error: {type: [string, 'null']}
+        level: {type: [string, 'null'], enum: [ok, alert, intervention, immediate, null], description: 'The weld''s intervention level by this measurement at the line speed (QI at line_speed_kmh, or the larger DAF there, by the section''s levels); null until computed.'}
         results:
           type: array
           items: {$ref: '#/components/schemas/SpeedResult'}

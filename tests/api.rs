@@ -124,7 +124,9 @@ async fn tokens_scopes_cookie_and_public_read() {
         app.get("/api/v1/sections", Some("wf_00_00")).await.status,
         401
     );
-    let forged = format!("{}0", &app.read[..app.read.len() - 1]);
+    // The last character changed (to one it is not: the token is random hex).
+    let last = if app.read.ends_with('0') { '1' } else { '0' };
+    let forged = format!("{}{last}", &app.read[..app.read.len() - 1]);
     assert_eq!(app.get("/api/v1/sections", Some(&forged)).await.status, 401);
     let r = app
         .req_unchecked(

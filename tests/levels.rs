@@ -133,6 +133,16 @@ async fn levels_trends_filters_and_exports() {
         seen.insert(r["level"].as_str().unwrap().to_string());
     }
     assert_eq!(seen.len(), 4, "the ladder spans every level: {seen:?}");
+    // A measurement's answer carries the same level.
+    for r in items {
+        let m = live
+            .get(&format!(
+                "/api/v1/measurements/{}",
+                r["measurement_id"].as_str().unwrap()
+            ))
+            .await;
+        assert_eq!(m["level"], r["level"], "{}", r["weld_id"]);
+    }
 
     // Thresholds are inclusive: set the section's intervention exactly at ladder-4's QI.
     let q4 = by_id(&list, "ladder-4")["qi"].as_f64().unwrap();

@@ -7,9 +7,11 @@ use super::{ApiPath, ApiQuery, AppError, AppState, RequireIngest, RequireRead};
 use crate::analysis::SpeedResult;
 use crate::app::ingest::{self, IngestAccepted, UploadFormat, UploadMeta};
 use crate::model::{ContactModel, Direction};
+use crate::stats::Level;
 use crate::store::measurements::{self, MeasurementMeta};
 use crate::store::queue;
 use crate::store::results::{self, parse_direction};
+use crate::store::sections;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
 use axum::extract::State;
@@ -65,6 +67,9 @@ pub struct MeasurementOut {
     error: Option<String>,
     /// Results per speed and direction (empty until computed).
     results: Vec<SpeedResult>,
+    /// The weld's intervention level by this measurement at the line speed (the section's
+    /// levels); null until computed.
+    level: Option<Level>,
 }
 
 /// `GET /api/v1/measurements/{measurement_id}`.
@@ -86,7 +91,16 @@ pub async fn get_one(
         })?;
     let task = queue::latest_task(&mut *tx, &measurement_id).await?;
     let results = results::for_measurement(&mut *tx, &measurement_id).await?;
+    let section = sections::get(&mut *tx, &meta.section_id).await?;
     tx.commit().await?;
+    let level = section.and_then(|section| {
+        let daf = results
+            .iter()
+            .filter(|r| Some(r.speed_kmh) == meta.line_speed_kmh)
+            .map(|r| r.daf)
+            .reduce(f64::max);
+        state.levels_of(&section).level_of(meta.line_speed_qi, daf)
+    });
     let (job_id, status, error) = match task {
         Some((job, s, err)) => {
             let status = if s == "done" {
@@ -105,6 +119,7 @@ pub async fn get_one(
         job_id,
         error,
         results,
+        level,
     }))
 }
 
