@@ -144,6 +144,17 @@ fn with_pairs(
     out
 }
 
+/// The section page with the list's current query, `set` replacing or added (from the first
+/// page).
+fn list_link(d: &SectionData, set: &[(&str, &str)]) -> String {
+    let pairs = with_pairs(&d.list_pairs, &["cursor"], set);
+    format!(
+        "{}?{}#maintenance",
+        section_href(&d.section_id),
+        query_string(&pairs)
+    )
+}
+
 /// The list query of `pairs`, read exactly as the API reads its query string (same names,
 /// same checks); a bad one is a 400 page.
 fn list_query(pairs: &[(String, String)]) -> Result<WeldListQuery, PageError> {
@@ -606,6 +617,16 @@ fn maintenance_list(d: &SectionData) -> Markup {
             ))
         }
         (filter_form(d))
+        p class="muted" {
+            "Quick filters: "
+            a href=(list_link(d, &[("warnings", "true")])) {
+                (format!("with warnings ({})", d.n_warned))
+            }
+            " · "
+            a href=(list_link(d, &[("warnings", "false")])) { "without warnings" }
+            " · "
+            a href=(list_link(d, &[("level", "intervention,immediate")])) { "intervention or immediate" }
+        }
         div class="scroll" {
             table id="weld-list" {
                 thead {
