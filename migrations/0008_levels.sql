@@ -13,3 +13,7 @@ ALTER TABLE sections ADD COLUMN levels TEXT;
 -- welds: the maintenance list sorts and filters by level on the DAF basis along this index, as
 -- it does on the QI basis along welds_qi_desc.
 CREATE INDEX welds_daf_desc ON welds (section_id, daf DESC, weld_id);
+
+-- welds measured more than once: the trend filter (`reaching_level`) reads only these and their
+-- measurements, not the whole section.
+CREATE INDEX welds_remeasured ON welds (section_id, weld_id) WHERE measurement_count >= 2;

@@ -204,7 +204,7 @@ pub async fn detail(
         })?;
     let levels = state.levels_of(&section);
     latest.level = levels.level_of(latest.qi, latest.daf);
-    let points = welds::points(&state.db, section_id, Some(weld_id), 1).await?;
+    let points = welds::points(&state.db, section_id, Some(weld_id)).await?;
     let trend = trend_of(&points, &levels);
     let measurements = points
         .into_iter()
@@ -233,7 +233,7 @@ pub async fn crossing_dates(
     level: Level,
     until_days: f64,
 ) -> Result<HashMap<String, String>, AppError> {
-    let points = welds::points(&state.db, section_id, None, 2).await?;
+    let points = welds::points(&state.db, section_id, None).await?;
     let mut out = HashMap::new();
     for weld in points.chunk_by(|a, b| a.weld_id == b.weld_id) {
         let trend = trend_of(weld, levels);

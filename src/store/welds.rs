@@ -382,31 +382,34 @@ pub struct WeldPoint {
 }
 
 /// The measurements (oldest first, per weld in weld-id order) of the welds of `section_id`
-/// with at least `min_measurements` measurements — or of the one weld `weld_id` — each with
-/// its results at the section's line speed.
+/// measured more than once — or of the one weld `weld_id` — each with its results at the
+/// section's line speed.
 pub async fn points(
     pool: &SqlitePool,
     section_id: &str,
     weld_id: Option<&str>,
-    min_measurements: i64,
 ) -> Result<Vec<WeldPoint>, StoreError> {
+    // Welds first (CROSS JOIN fixes the order): the re-measured ones through the partial index
+    // `welds_remeasured` (migration 0008, whose literal condition this repeats), then their
+    // measurements and line-speed results; not every measurement of the section.
     let mut qb = QueryBuilder::<Sqlite>::new(
         "SELECT m.weld_id, m.measurement_id, m.measured_at, m.max_abs_inclination_mrad, \
          m.max_abs_inclination_25mm_mrad, MAX(r.max_abs_force_kn) AS max_abs_force_kn, \
          MAX(r.daf) AS daf, MAX(r.qi) AS qi, MAX(r.contact_loss) AS contact_loss, \
          json_array_length(m.warnings) AS warnings_count, m.computed_at \
-         FROM welds w JOIN sections s ON s.section_id = w.section_id \
-         JOIN measurements m ON m.section_id = w.section_id AND m.weld_id = w.weld_id \
+         FROM sections s CROSS JOIN welds w CROSS JOIN measurements m \
          LEFT JOIN results r ON r.measurement_id = m.measurement_id \
-         AND r.speed_kmh = s.line_speed_kmh WHERE w.section_id = ",
+         AND r.speed_kmh = s.line_speed_kmh \
+         WHERE m.section_id = w.section_id AND m.weld_id = w.weld_id AND s.section_id = ",
     );
-    qb.push_bind(section_id);
-    if let Some(w) = weld_id {
-        qb.push(" AND w.weld_id = ").push_bind(w);
-    }
-    qb.push(" AND w.measurement_count >= ")
-        .push_bind(min_measurements)
-        .push(" GROUP BY m.measurement_id ORDER BY m.weld_id, m.measured_at, m.measurement_id");
+    qb.push_bind(section_id)
+        .push(" AND w.section_id = ")
+        .push_bind(section_id);
+    match weld_id {
+        Some(w) => qb.push(" AND w.weld_id = ").push_bind(w),
+        None => qb.push(" AND w.measurement_count >= 2"),
+    };
+    qb.push(" GROUP BY m.measurement_id ORDER BY m.weld_id, m.measured_at, m.measurement_id");
     Ok(qb.build_query_as().fetch_all(pool).await?)
 }
 
