@@ -754,23 +754,6 @@ fn pages_in_headless_chromium() {
     eprintln!("screenshots in {}", shots.display());
 }
 
-/// The weld ids of a page's maintenance list, in table order.
-fn table_welds(html: &str) -> Vec<String> {
-    html.split("<tr data-weld=\"")
-        .skip(1)
-        .filter_map(|p| p.split('"').next())
-        .map(str::to_string)
-        .collect()
-}
-
-/// The `href` of the element carrying `marker`, unescaped, without its fragment.
-fn href_with(html: &str, marker: &str) -> Option<String> {
-    let at = html.find(marker)?;
-    let tag = &html[html[..at].rfind('<')?..at + html[at..].find('>')?];
-    let h = tag.split("href=\"").nth(1)?.split('"').next()?;
-    Some(h.replace("&amp;", "&").split('#').next()?.to_string())
-}
-
 /// The weld ids of the API's list of `section` for `query`.
 fn api_list(demo: &Demo, section: &str, query: &str) -> Vec<String> {
     let r = demo.get(&format!("/api/v1/sections/{section}/welds?{query}"));
@@ -800,17 +783,20 @@ fn maintenance_in_the_browser(demo: &Demo, browser: &Browser, shots: &Path) {
         "the page opens with the list, charts below"
     );
     assert_eq!(
-        table_welds(&dom),
+        common::table_welds(&dom),
         api_list(demo, section, ""),
         "worst first"
     );
 
     // Click the QI header: descending by QI, as the API sorts it.
-    let by_qi = href_with(&dom, "data-sort=\"qi\"").expect("QI header link");
+    let by_qi = common::href_with(&dom, "data-sort=\"qi\"").expect("QI header link");
     let (sorted, console) = browser.dump(&demo.url(&by_qi));
     assert!(console.is_empty(), "console: {console:?}");
     assert!(sorted.contains("aria-sort=\"descending\""), "{by_qi}");
-    assert_eq!(table_welds(&sorted), api_list(demo, section, "sort=-qi"));
+    assert_eq!(
+        common::table_welds(&sorted),
+        api_list(demo, section, "sort=-qi")
+    );
 
     // Tick "intervention" and "immediate" in the filter form and submit it.
     for level in ["intervention", "immediate"] {
@@ -826,8 +812,8 @@ fn maintenance_in_the_browser(demo: &Demo, browser: &Browser, shots: &Path) {
     let (filtered, console) = browser.dump(&demo.url(&submitted));
     assert!(console.is_empty(), "console: {console:?}");
     let want = api_list(demo, section, "sort=-qi&level=intervention,immediate");
-    assert_eq!(table_welds(&filtered), want);
-    let csv = href_with(&filtered, "id=\"export-csv\"").expect("export link");
+    assert_eq!(common::table_welds(&filtered), want);
+    let csv = common::href_with(&filtered, "id=\"export-csv\"").expect("export link");
     assert!(
         csv.contains("level=intervention%2Cimmediate")
             && csv.contains("sort=-qi")

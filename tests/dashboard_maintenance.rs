@@ -16,25 +16,6 @@ async fn get(router: &axum::Router, path: &str, token: &str) -> (u16, String) {
     (status, String::from_utf8_lossy(&body).into_owned())
 }
 
-/// The weld ids of the dashboard's list, in table order (`<tr data-weld="…">`).
-fn table_welds(html: &str) -> Vec<String> {
-    html.split("<tr data-weld=\"")
-        .skip(1)
-        .filter_map(|p| p.split('"').next())
-        .map(str::to_string)
-        .collect()
-}
-
-/// The `href` of the first element carrying `marker` (an attribute such as `id="export-csv"`),
-/// unescaped.
-fn href_with(html: &str, marker: &str) -> Option<String> {
-    let at = html.find(marker)?;
-    let tag_start = html[..at].rfind('<')?;
-    let tag = &html[tag_start..html[at..].find('>')? + at];
-    let h = tag.split("href=\"").nth(1)?.split('"').next()?;
-    Some(h.replace("&amp;", "&"))
-}
-
 /// The link path without its fragment.
 fn path_of(href: &str) -> &str {
     href.split('#').next().unwrap_or(href)
@@ -90,7 +71,11 @@ async fn the_filtered_table_is_the_api_list_and_the_export_has_exactly_its_welds
         let (status, html) = get(&router, &page(q), &token).await;
         assert_eq!(status, 200, "{q}: {html}");
         let (api, _) = api_welds(&router, &token, q).await;
-        assert_eq!(table_welds(&html), api, "dashboard and API for '{q}'");
+        assert_eq!(
+            common::table_welds(&html),
+            api,
+            "dashboard and API for '{q}'"
+        );
         nonempty += usize::from(!api.is_empty());
     }
     assert!(nonempty >= 6, "the filters select something: {nonempty}");
@@ -104,9 +89,9 @@ async fn the_filtered_table_is_the_api_list_and_the_export_has_exactly_its_welds
     .await;
     let (api, _) = api_welds(&router, &token, "level=alert,intervention").await;
     assert!(!api.is_empty());
-    assert_eq!(table_welds(&html), api);
+    assert_eq!(common::table_welds(&html), api);
     // The export links carry exactly the filters, normalised, and no paging.
-    let csv_href = href_with(&html, "id=\"export-csv\"").expect("CSV link");
+    let csv_href = common::href_with(&html, "id=\"export-csv\"").expect("CSV link");
     assert_eq!(
         csv_href,
         format!("/api/v1/sections/{SECTION}/welds.csv?level=alert%2Cintervention")
@@ -114,7 +99,7 @@ async fn the_filtered_table_is_the_api_list_and_the_export_has_exactly_its_welds
 
     // Sort headers: the first click sorts descending by QI, the next one ascending.
     let (_, html) = get(&router, &page("level=alert,intervention,immediate"), &token).await;
-    let by_qi = href_with(&html, "data-sort=\"qi\"").expect("QI header");
+    let by_qi = common::href_with(&html, "data-sort=\"qi\"").expect("QI header");
     assert!(
         by_qi.contains("sort=-qi") && by_qi.contains("level="),
         "{by_qi}"
@@ -126,9 +111,9 @@ async fn the_filtered_table_is_the_api_list_and_the_export_has_exactly_its_welds
         "level=alert,intervention,immediate&sort=-qi",
     )
     .await;
-    assert_eq!(table_welds(&sorted), api);
+    assert_eq!(common::table_welds(&sorted), api);
     assert!(sorted.contains("aria-sort=\"descending\""));
-    let back = href_with(&sorted, "data-sort=\"qi\"").expect("QI header");
+    let back = common::href_with(&sorted, "data-sort=\"qi\"").expect("QI header");
     assert!(
         back.contains("sort=qi") && !back.contains("sort=-qi"),
         "{back}"
@@ -137,8 +122,8 @@ async fn the_filtered_table_is_the_api_list_and_the_export_has_exactly_its_welds
     // Paging: the next link carries the API's cursor; the first-page link drops it.
     let (_, first) = get(&router, &page("limit=7&sort=weld_id"), &token).await;
     let (api, v) = api_welds(&router, &token, "limit=7&sort=weld_id").await;
-    assert_eq!(table_welds(&first), api);
-    let next = href_with(&first, "rel=\"next\"").expect("next link");
+    assert_eq!(common::table_welds(&first), api);
+    let next = common::href_with(&first, "rel=\"next\"").expect("next link");
     let cursor = v["next_cursor"].as_str().expect("cursor");
     assert!(next.contains(&format!("cursor={cursor}")), "{next}");
     let (_, second) = get(&router, path_of(&next), &token).await;
@@ -148,20 +133,20 @@ async fn the_filtered_table_is_the_api_list_and_the_export_has_exactly_its_welds
         &format!("limit=7&sort=weld_id&cursor={cursor}"),
     )
     .await;
-    assert_eq!(table_welds(&second), api2);
+    assert_eq!(common::table_welds(&second), api2);
     assert!(
         second.contains("<td>8</td>"),
         "rows numbered on from page 1"
     );
-    let back = href_with(&second, "rel=\"first\"").expect("first link");
+    let back = common::href_with(&second, "rel=\"first\"").expect("first link");
     assert!(!back.contains("cursor="), "{back}");
 
     // The export of a filtered list has exactly the listed welds, in order, and no more.
     let q = "level=intervention,immediate&sort=qi";
     let (_, html) = get(&router, &page(q), &token).await;
-    let listed = table_welds(&html);
+    let listed = common::table_welds(&html);
     assert!(listed.len() > 2, "{listed:?}");
-    let csv_href = href_with(&html, "id=\"export-csv\"").expect("CSV link");
+    let csv_href = common::href_with(&html, "id=\"export-csv\"").expect("CSV link");
     let (status, csv) = get(&router, &csv_href, &token).await;
     assert_eq!(status, 200, "{csv}");
     let mut lines = csv.lines();
@@ -174,7 +159,7 @@ async fn the_filtered_table_is_the_api_list_and_the_export_has_exactly_its_welds
         .map(|l| l.split(',').nth(col).expect("field").to_string())
         .collect();
     assert_eq!(exported, listed);
-    let json_href = href_with(&html, "id=\"export-json\"").expect("JSON link");
+    let json_href = common::href_with(&html, "id=\"export-json\"").expect("JSON link");
     let (status, json) = get(&router, &json_href, &token).await;
     assert_eq!(status, 200);
     let v: Value = serde_json::from_str(&json).expect("json");

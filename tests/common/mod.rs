@@ -810,3 +810,21 @@ pub fn dip(depth_mm: f64) -> Vec<f64> {
         })
         .collect()
 }
+
+/// The weld ids of a dashboard page's maintenance list, in table order (`<tr data-weld="…">`).
+pub fn table_welds(html: &str) -> Vec<String> {
+    html.split("<tr data-weld=\"")
+        .skip(1)
+        .filter_map(|p| p.split('"').next())
+        .map(str::to_string)
+        .collect()
+}
+
+/// The `href` of the first element carrying `marker` (an attribute such as `id="export-csv"`),
+/// unescaped, without its fragment.
+pub fn href_with(html: &str, marker: &str) -> Option<String> {
+    let at = html.find(marker)?;
+    let tag = &html[html[..at].rfind('<')?..at + html[at..].find('>')?];
+    let h = tag.split("href=\"").nth(1)?.split('"').next()?;
+    Some(h.replace("&amp;", "&").split('#').next()?.to_string())
+}
