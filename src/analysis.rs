@@ -4,6 +4,8 @@
 //! Edge units (mm, mrad, kN, km/h, ms) appear only in [`WeldAnalysis`] and [`History`];
 //! everything below is SI.
 
+pub mod studies;
+
 use crate::geometry::{self, GeometryError, Profile, QiTable};
 use crate::model::ModelParams;
 use crate::model::{ContactChoice, ContactModel, Direction, Engine, ForceSummary, ModelError};

@@ -300,19 +300,37 @@ fn write_histories(
                 .engine
                 .history(profile, &setup.config, speed, direction, points)
                 .map_err(|e| CliError::Usage(format!("{}: {e}", input.display())))?;
-            let mut csv = String::from("t_ms,force_kn,wheel_mm,rail_mm,excitation_mm\n");
-            for i in 0..h.t_ms.len() {
-                csv.push_str(&format!(
-                    "{:.6},{:.6},{:.9},{:.9},{:.9}\n",
-                    h.t_ms[i], h.force_kn[i], h.wheel_mm[i], h.rail_mm[i], h.excitation_mm[i]
-                ));
-            }
+            let csv = history_csv(
+                &h.t_ms,
+                &h.force_kn,
+                &h.wheel_mm,
+                &h.rail_mm,
+                &h.excitation_mm,
+            );
             let path = dir.join(format!("{stem}_{}kmh_{direction}.csv", fmt_speed(speed)));
             std::fs::write(&path, csv)
                 .map_err(|e| CliError::Runtime(format!("{}: cannot write: {e}", path.display())))?;
         }
     }
     Ok(())
+}
+
+/// A time history as CSV: `t_ms,force_kn,wheel_mm,rail_mm,excitation_mm`.
+pub(super) fn history_csv(
+    t_ms: &[f64],
+    force_kn: &[f64],
+    wheel_mm: &[f64],
+    rail_mm: &[f64],
+    excitation_mm: &[f64],
+) -> String {
+    let mut csv = String::from("t_ms,force_kn,wheel_mm,rail_mm,excitation_mm\n");
+    for i in 0..t_ms.len() {
+        csv.push_str(&format!(
+            "{:.6},{:.6},{:.9},{:.9},{:.9}\n",
+            t_ms[i], force_kn[i], wheel_mm[i], rail_mm[i], excitation_mm[i]
+        ));
+    }
+    csv
 }
 
 fn fmt_speed(v: f64) -> String {

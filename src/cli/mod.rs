@@ -5,6 +5,7 @@ pub mod compute;
 pub mod demo;
 pub mod model_args;
 pub mod serve;
+pub mod studies;
 pub mod token;
 
 use clap::{Parser, Subcommand};
@@ -52,6 +53,10 @@ pub enum Command {
     Token(token::TokenArgs),
     /// Start the service on a fresh database seeded with a synthetic demo network.
     Demo(demo::DemoArgs),
+    /// P1 and P2 of a single ramp against basis, speed and one parameter (Figs. 4–8).
+    Ramp(studies::RampArgs),
+    /// The contact force per unit irregularity over frequency (Fig. 3).
+    Spectrum(studies::SpectrumArgs),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -62,5 +67,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Serve(a) => serve::run(a),
         Command::Token(a) => token::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Ramp(a) => studies::run_ramp(a),
+        Command::Spectrum(a) => studies::run_spectrum(a),
     }
 }

@@ -59,6 +59,69 @@ pub struct ModelArgs {
 }
 
 impl ModelArgs {
+    /// Names `--vary` accepts: every flag of these arguments, without its dashes.
+    pub const NAMES: [&'static str; 15] = [
+        "rail",
+        "track-preset",
+        "bending-stiffness",
+        "rail-mass",
+        "support-stiffness",
+        "support-damping",
+        "sleeper-mass",
+        "ballast-stiffness",
+        "ballast-damping",
+        "wheel-load",
+        "wheel-mass",
+        "wheel-radius",
+        "railhead-radius",
+        "primary-stiffness",
+        "hertz-stiffness",
+    ];
+
+    /// The numeric flag `name` (one of [`ModelArgs::NAMES`] but the two presets).
+    fn number_mut(&mut self, name: &str) -> Option<&mut Option<f64>> {
+        Some(match name {
+            "bending-stiffness" => &mut self.bending_stiffness,
+            "rail-mass" => &mut self.rail_mass,
+            "support-stiffness" => &mut self.support_stiffness,
+            "support-damping" => &mut self.support_damping,
+            "sleeper-mass" => &mut self.sleeper_mass,
+            "ballast-stiffness" => &mut self.ballast_stiffness,
+            "ballast-damping" => &mut self.ballast_damping,
+            "wheel-load" => &mut self.wheel_load,
+            "wheel-mass" => &mut self.wheel_mass,
+            "wheel-radius" => &mut self.wheel_radius,
+            "railhead-radius" => &mut self.railhead_radius,
+            "primary-stiffness" => &mut self.primary_stiffness,
+            "hertz-stiffness" => &mut self.hertz_stiffness,
+            _ => return None,
+        })
+    }
+
+    /// These flags with `--name value` set instead (a preset name, or a number), checked as
+    /// [`ModelArgs::params`] checks them.
+    pub fn with(&self, name: &str, value: &str) -> Result<ModelArgs, String> {
+        let mut a = self.clone();
+        match name {
+            "rail" => a.rail = value.to_string(),
+            "track-preset" => a.track_preset = value.to_string(),
+            _ => {
+                let slot = a.number_mut(name).ok_or_else(|| {
+                    format!(
+                        "unknown parameter '{name}'; one of {}",
+                        Self::NAMES.join(", ")
+                    )
+                })?;
+                let x: f64 = value
+                    .trim()
+                    .parse()
+                    .map_err(|_| format!("{name}: '{value}' is not a number"))?;
+                *slot = Some(x);
+            }
+        }
+        Ok(a)
+    }
+
     /// The validated parameter set these flags describe; errors name the flag.
     pub fn params(&self) -> Result<ModelParams, CliError> {
         let usage =

@@ -379,7 +379,7 @@ impl Engine {
     }
 
     /// Ramp tables covering at least `duration_s`, extended (doubling) when needed.
-    fn ramp(&self, duration_s: f64) -> Arc<RampResponse> {
+    pub(super) fn ramp(&self, duration_s: f64) -> Arc<RampResponse> {
         {
             let r = self.ramp.read().unwrap_or_else(|e| e.into_inner());
             if r.duration_s() >= duration_s {

@@ -6,6 +6,7 @@ mod engine;
 mod hertz;
 mod params;
 mod response;
+mod study;
 mod transfer;
 
 pub use contact::{
@@ -18,4 +19,8 @@ pub use engine::{
 };
 pub use params::{
     ModelParams, ParamError, ParamsKey, RailPreset, TrackParams, TrackPreset, VehicleParams,
+};
+pub use study::{
+    force_spectrum, ForceSpectrum, RampPeaks, MAX_RAMP_BASIS_M, MAX_SPECTRUM_POINTS,
+    MIN_RAMP_BASIS_M, MIN_SPECTRUM_STEP_HZ, RAMP_STEP_S,
 };
