@@ -8,7 +8,9 @@ fn main() {
         Err(e) => e.exit(),
     };
     if let Err(e) = weldforce::cli::run(cli) {
-        eprintln!("weldforce: {e}");
+        if e.exit_code() != 0 {
+            eprintln!("weldforce: {e}");
+        }
         std::process::exit(e.exit_code());
     }
 }

@@ -674,18 +674,18 @@ fn pages_in_headless_chromium() {
         "highspeed-link",
     ];
     for s in sections {
-        // 5 speeds × scatter + 2 densities + 2 probability plots.
+        // 5 speeds × scatter + 2 densities + 2 probability plots + Fig. 12.
         pages.push((
             format!("section-{s}"),
             format!("/dashboard/sections/{s}"),
-            9,
+            10,
             5600,
         ));
     }
     pages.push((
         "section-both-directions".into(),
         "/dashboard/sections/highspeed-link?direction=both".into(),
-        9,
+        10,
         5600,
     ));
     pages.push(("weld-remeasured".into(), twice_path, 3, 2000));
@@ -733,6 +733,20 @@ fn pages_in_headless_chromium() {
                     2000,
                 );
             }
+        }
+        // The track model (Figs. 3–6), opened from the section page's link.
+        if *name == "section-intercity-east" {
+            let tm = common::href_with(&dom, "id=\"track-model-link\"").expect("track-model link");
+            let (tdom, tconsole) = browser.dump(&demo.url(&tm));
+            assert!(tconsole.is_empty(), "{tm}: console {tconsole:?}");
+            let tc = charts(&tdom);
+            assert!(
+                tc.len() == 2 && tc.iter().all(|c| c.1),
+                "{tm}: charts {tc:?}"
+            );
+            assert!(tdom.contains("id=\"ramp-table\"") && tdom.contains("id=\"spectrum-peaks\""));
+            links.extend(hrefs(&tdom));
+            browser.screenshot(&demo.url(&tm), &shots.join("track-model.png"), 2400);
         }
         links.extend(hrefs(&dom));
         browser.screenshot(&url, &shots.join(format!("{name}.png")), *height);

@@ -308,3 +308,69 @@ fn readme_examples_run_against_the_demo() {
     let token = admin_token(&db);
     check_readme_script(&url, &token);
 }
+
+/// The README's Studies section shows commands (`$ …`) with their output: each is run in a
+/// scratch folder and every line shown must be a line of its real output, in order (a line
+/// `…` stands for lines left out).
+#[test]
+fn the_studies_section_shows_real_output() {
+    let text = readme();
+    let start = text
+        .find("<!-- studies:")
+        .expect("README has the studies marker");
+    let end = start
+        + text[start..]
+            .find("### Studies on the dashboard")
+            .expect("the studies section ends");
+    let mut commands: Vec<(String, Vec<String>)> = Vec::new();
+    let mut in_block = false;
+    for l in text[start..end].lines() {
+        if l.starts_with("```") {
+            in_block = l.starts_with("```console");
+            continue;
+        }
+        if !in_block {
+            continue;
+        }
+        match l.strip_prefix("$ ") {
+            Some(cmd) => commands.push((cmd.to_string(), Vec::new())),
+            None => commands
+                .last_mut()
+                .expect("output follows a command")
+                .1
+                .push(l.to_string()),
+        }
+    }
+    assert!(commands.len() >= 5, "{} commands", commands.len());
+    let dir = tempfile::tempdir().unwrap();
+    for (cmd, shown) in &commands {
+        let out = Command::new("bash")
+            .arg("-c")
+            .arg(format!("set -o pipefail; {{ {cmd} ; }} 2>&1"))
+            .current_dir(dir.path())
+            .env("PATH", path_with_binary())
+            .output()
+            .expect("bash runs");
+        let real = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{cmd}: {real}");
+        let real: Vec<&str> = real.lines().map(str::trim_end).collect();
+        let mut at = 0;
+        let mut gap = false;
+        for line in shown {
+            if line.trim() == "…" {
+                gap = true;
+                continue;
+            }
+            let found = real[at..].iter().position(|r| *r == line.trim_end());
+            match found {
+                Some(0) => at += 1,
+                Some(k) if gap => at += k + 1,
+                _ => panic!(
+                    "{cmd}: the README shows\n{line}\nbut the output is\n{}",
+                    real.join("\n")
+                ),
+            }
+            gap = false;
+        }
+    }
+}

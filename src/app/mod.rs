@@ -15,6 +15,7 @@ pub mod sign_in;
 pub mod staleness;
 mod state;
 pub mod statistics;
+pub mod studies;
 pub mod validate;
 pub mod welds;
 

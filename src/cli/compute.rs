@@ -177,10 +177,9 @@ pub fn run(args: ComputeArgs) -> Result<(), CliError> {
     let mut out = std::io::stdout().lock();
     let written = match args.format {
         Format::Json => serde_json::to_writer(&mut out, &analysis)
-            .map_err(|e| CliError::Runtime(e.to_string()))
-            .and_then(|_| writeln!(out).map_err(|e| CliError::Runtime(e.to_string()))),
-        Format::Table => write!(out, "{}", table(&args.input, &analysis))
-            .map_err(|e| CliError::Runtime(e.to_string())),
+            .map_err(CliError::json_output)
+            .and_then(|_| writeln!(out).map_err(CliError::output)),
+        Format::Table => write!(out, "{}", table(&args.input, &analysis)).map_err(CliError::output),
     };
     written
 }
@@ -218,11 +217,11 @@ fn run_folder(args: &ComputeArgs, setup: &Setup) -> Result<(), CliError> {
         }
     }
     let mut out = std::io::stdout().lock();
-    let w = |e: std::io::Error| CliError::Runtime(e.to_string());
+    let w = CliError::output;
     match args.format {
         Format::Json => {
             serde_json::to_writer(&mut out, &serde_json::json!({ "files": results }))
-                .map_err(|e| CliError::Runtime(e.to_string()))?;
+                .map_err(CliError::json_output)?;
             writeln!(out).map_err(w)?;
         }
         Format::Table => {

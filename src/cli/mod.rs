@@ -19,6 +19,9 @@ pub enum CliError {
     /// The command could not complete for another reason: exit code 1.
     #[error("{0}")]
     Runtime(String),
+    /// The reader of standard output went away (`| head`): stop quietly, exit code 0.
+    #[error("output closed")]
+    OutputClosed,
 }
 
 impl CliError {
@@ -27,6 +30,24 @@ impl CliError {
         match self {
             CliError::Usage(_) => 2,
             CliError::Runtime(_) => 1,
+            CliError::OutputClosed => 0,
+        }
+    }
+
+    /// A failed write to standard output: [`CliError::OutputClosed`] for a closed pipe.
+    pub fn output(e: std::io::Error) -> Self {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            CliError::OutputClosed
+        } else {
+            CliError::Runtime(e.to_string())
+        }
+    }
+
+    /// A failed JSON write to standard output (see [`CliError::output`]).
+    pub fn json_output(e: serde_json::Error) -> Self {
+        match e.io_error_kind() {
+            Some(std::io::ErrorKind::BrokenPipe) => CliError::OutputClosed,
+            _ => CliError::Runtime(e.to_string()),
         }
     }
 }

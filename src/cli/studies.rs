@@ -77,7 +77,7 @@ pub struct RampArgs {
         allow_hyphen_values = true
     )]
     pub inclination_mrad: f64,
-    /// Basis lengths of the ramp (mm), comma-separated; 1 mm to 10 m.
+    /// Basis lengths of the ramp (mm), comma-separated; 1 mm to 2 m.
     #[arg(
         long,
         value_name = "MM,...",
@@ -228,15 +228,14 @@ pub fn run_ramp(args: RampArgs) -> Result<(), CliError> {
         }
     }
     let mut out = std::io::stdout().lock();
-    let w = |e: std::io::Error| CliError::Runtime(e.to_string());
+    let w = CliError::output;
     match args.format {
         RampFormat::Json => {
             let answer = serde_json::json!({
                 "inclination_mrad": args.inclination_mrad,
                 "results": rows,
             });
-            serde_json::to_writer(&mut out, &answer)
-                .map_err(|e| CliError::Runtime(e.to_string()))?;
+            serde_json::to_writer(&mut out, &answer).map_err(CliError::json_output)?;
             writeln!(out).map_err(w)?;
         }
         RampFormat::Table => write!(out, "{}", ramp_table(&args, &rows)).map_err(w)?,
@@ -349,10 +348,10 @@ pub fn run_spectrum(args: SpectrumArgs) -> Result<(), CliError> {
     let s = force_spectrum(&params, args.max_hz, args.step_hz)
         .map_err(|e| CliError::Usage(format!("{flag}: {e}")))?;
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
-    let w = |e: std::io::Error| CliError::Runtime(e.to_string());
+    let w = CliError::output;
     match args.format {
         SpectrumFormat::Json => {
-            serde_json::to_writer(&mut out, &s).map_err(|e| CliError::Runtime(e.to_string()))?;
+            serde_json::to_writer(&mut out, &s).map_err(CliError::json_output)?;
             writeln!(out).map_err(w)?;
         }
         SpectrumFormat::Csv => {

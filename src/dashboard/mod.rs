@@ -1,8 +1,9 @@
 //! The dashboard: server-rendered HTML pages with inline SVG charts (read scope), usable
 //! without JavaScript and with nothing loaded from elsewhere.
 //!
-//! Pages: the network overview (`/dashboard`), a section (`/dashboard/sections/{id}`) and a
-//! weld (`/dashboard/sections/{id}/welds/{weld_id}`). A person signs in once with a read
+//! Pages: the network overview (`/dashboard`), a section (`/dashboard/sections/{id}`), its
+//! track model (`/dashboard/sections/{id}/track-model`) and a weld
+//! (`/dashboard/sections/{id}/welds/{weld_id}`). A person signs in once with a read
 //! token (`/dashboard/sign-in`); the service then starts a server-side session
 //! ([`crate::store::sessions`]) and puts its random id — never the token — into the HttpOnly,
 //! SameSite=Strict cookie [`crate::http::TOKEN_COOKIE`] that the API's read extractor also
@@ -42,6 +43,10 @@ pub fn routes() -> Router<AppState> {
         .route("/", get(|| async { Redirect::to(BASE) }))
         .route(BASE, get(pages::overview))
         .route("/dashboard/sections/{section_id}", get(pages::section))
+        .route(
+            "/dashboard/sections/{section_id}/track-model",
+            get(pages::track_model),
+        )
         .route(
             "/dashboard/sections/{section_id}/welds/{weld_id}",
             get(pages::weld),

@@ -437,10 +437,23 @@ impl Chart {
                 let (Some(first), Some(last)) = (pts.first(), pts.last()) else {
                     return html! {};
                 };
-                // Path data from numbers only.
+                // Path data from numbers only. A line breaks at a NaN point (a value that does
+                // not exist there, e.g. a P2 that does not develop); an area never breaks.
                 let mut d = String::new();
-                for (k, (_, x, y)) in pts.iter().enumerate() {
-                    let _ = write!(d, "{}{x:.1},{y:.1}", if k == 0 { "M" } else { " L" });
+                let mut pen_up = true;
+                let mut kept = pts.iter().peekable();
+                for (i, p) in s.points.iter().enumerate() {
+                    if s.mark != Mark::Area && (p.0.is_nan() || p.1.is_nan()) {
+                        pen_up = true;
+                        continue;
+                    }
+                    let Some((_, x, y)) = kept.next_if(|(k, _, _)| *k == i) else {
+                        continue;
+                    };
+                    let cmd = if pen_up { "M" } else { "L" };
+                    let sep = if d.is_empty() { "" } else { " " };
+                    let _ = write!(d, "{sep}{cmd}{x:.1},{y:.1}");
+                    pen_up = false;
                 }
                 let area = (s.mark == Mark::Area).then(|| {
                     let base = py(if ya.contains(0.0) { 0.0 } else { ya.lo_value() });
@@ -791,5 +804,44 @@ mod tests {
         s.links = vec!["/a?x=1&y=2".into(), "/b".into(), "/c".into()];
         let svg = Chart::new("d", "x", "pdf").series(s).render().into_string();
         assert!(svg.contains("<a href=\"/a?x=1&amp;y=2\">"));
+    }
+
+    #[test]
+    fn lines_break_at_missing_values() {
+        let path_of = |svg: &str| -> String {
+            let at = svg.find("class=\"series line\"").expect("a line");
+            let d = &svg[at..];
+            let d = &d[d.find(" d=\"").expect("path data") + 4..];
+            d[..d.find('"').expect("end")].to_string()
+        };
+        let gapped = Chart::new("t", "x", "y")
+            .line(
+                "p2",
+                vec![
+                    (1.0, 1.0),
+                    (2.0, 2.0),
+                    (3.0, f64::NAN),
+                    (4.0, 4.0),
+                    (5.0, 5.0),
+                ],
+            )
+            .render()
+            .into_string();
+        let d = path_of(&gapped);
+        assert_eq!(d.matches('M').count(), 2, "{d}");
+        assert_eq!(d.matches('L').count(), 2, "{d}");
+        assert!(gapped.contains("data-n=\"4\""));
+        // Without a gap: one stroke; a point off a log scale is skipped, not a gap.
+        let log = Chart::new("t", "x", "y")
+            .y_scale(Scale::Log)
+            .line("l", vec![(1.0, 1.0), (2.0, 0.0), (3.0, 3.0)])
+            .render()
+            .into_string();
+        let d = path_of(&log);
+        assert_eq!(
+            (d.matches('M').count(), d.matches('L').count()),
+            (1, 1),
+            "{d}"
+        );
     }
 }

@@ -11,8 +11,8 @@ use super::params::ModelParams;
 
 /// Shortest basis of a ramp study (m): below the contact patch (~10 mm) P1 has not developed.
 pub const MIN_RAMP_BASIS_M: f64 = 1e-3;
-/// Longest basis of a ramp study (m).
-pub const MAX_RAMP_BASIS_M: f64 = 10.0;
+/// Longest basis of a ramp study (m): at 10 km/h its record is 0.75 s (tables of ~30 MB).
+pub const MAX_RAMP_BASIS_M: f64 = 2.0;
 /// Time step of the ramp histories (s): P1 lasts 0.2–0.3 ms.
 pub const RAMP_STEP_S: f64 = 2e-6;
 

@@ -478,6 +478,95 @@ fn order_by(key: WeldSort, desc: bool) -> String {
     }
 }
 
+/// One weld's max absolute inclinations on the two bases (its latest measurement), mrad.
+#[derive(Debug, Clone, PartialEq, sqlx::FromRow)]
+pub struct BasisPoint {
+    /// The weld.
+    pub weld_id: String,
+    /// On the sample basis (5 mm for the usual records).
+    pub max_abs_inclination_mrad: f64,
+    /// On the 25 mm basis (the QI's numerator).
+    pub max_abs_inclination_25mm_mrad: f64,
+}
+
+/// The two inclinations of the welds of a section (Fig. 12), bounded for a chart.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BasisPoints {
+    /// Welds of the section.
+    pub welds: i64,
+    /// Welds whose 25 mm inclination exceeds the sample-basis one by more than the tolerance.
+    pub above: i64,
+    /// Every `stride`-th weld in weld-id order, then up to the bound of the welds above.
+    pub points: Vec<BasisPoint>,
+    /// The sampling step of `points` (1 = every weld).
+    pub stride: i64,
+}
+
+/// The inclinations of at most about `max_points` welds of `section_id` (a deterministic
+/// sample: every k-th weld in weld-id order) plus up to `max_above` of the welds whose 25 mm
+/// value exceeds the sample-basis one by more than `tol_mrad` (drawn whatever the sample,
+/// being data errors), with the counts over all welds.
+pub async fn basis_points(
+    pool: &SqlitePool,
+    section_id: &str,
+    max_points: i64,
+    max_above: i64,
+    tol_mrad: f64,
+) -> Result<BasisPoints, StoreError> {
+    let (welds, above): (i64, i64) = sqlx::query_as(
+        "SELECT COUNT(*), COUNT(*) FILTER (WHERE max_abs_inclination_25mm_mrad > \
+         max_abs_inclination_mrad + ?) FROM welds WHERE section_id = ?",
+    )
+    .bind(tol_mrad)
+    .bind(section_id)
+    .fetch_one(pool)
+    .await?;
+    let stride = if welds <= max_points.max(1) {
+        1
+    } else {
+        (welds + max_points - 1) / max_points.max(1)
+    };
+    // Every stride-th weld id in primary-key order, each found from the one before by a seek
+    // and a skip along the index (a window's ROW_NUMBER over the section costs 4× as much: 80
+    // against 19 ms for 100 000 welds): the same sample on every read of the same data.
+    let mut points: Vec<BasisPoint> = sqlx::query_as(
+        "WITH RECURSIVE s(weld_id) AS ( \
+           SELECT (SELECT weld_id FROM welds WHERE section_id = ?1 ORDER BY weld_id LIMIT 1) \
+           UNION ALL \
+           SELECT (SELECT x.weld_id FROM welds x WHERE x.section_id = ?1 \
+                   AND x.weld_id > s.weld_id ORDER BY x.weld_id LIMIT 1 OFFSET ?2) \
+           FROM s WHERE s.weld_id IS NOT NULL) \
+         SELECT w.weld_id, w.max_abs_inclination_mrad, w.max_abs_inclination_25mm_mrad \
+         FROM s JOIN welds w ON w.section_id = ?1 AND w.weld_id = s.weld_id \
+         ORDER BY w.weld_id",
+    )
+    .bind(section_id)
+    .bind(stride - 1)
+    .fetch_all(pool)
+    .await?;
+    if above > 0 && stride > 1 {
+        let extra: Vec<BasisPoint> = sqlx::query_as(
+            "SELECT weld_id, max_abs_inclination_mrad, max_abs_inclination_25mm_mrad \
+             FROM welds WHERE section_id = ? \
+             AND max_abs_inclination_25mm_mrad > max_abs_inclination_mrad + ? \
+             ORDER BY weld_id LIMIT ?",
+        )
+        .bind(section_id)
+        .bind(tol_mrad)
+        .bind(max_above)
+        .fetch_all(pool)
+        .await?;
+        let have: BTreeSet<String> = points.iter().map(|p| p.weld_id.clone()).collect();
+        points.extend(extra.into_iter().filter(|p| !have.contains(&p.weld_id)));
+    }
+    Ok(BasisPoints {
+        welds,
+        above,
+        points,
+        stride,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

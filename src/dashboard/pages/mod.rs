@@ -1,14 +1,17 @@
-//! The three dashboard pages: network overview, section, weld. Each handler first fetches
-//! its data into a plain struct, then a `render` function turns that into the page (maud).
+//! The dashboard pages: network overview, section, its track model, weld. Each handler first
+//! fetches its data into a plain struct, then a `render` function turns that into the page
+//! (maud).
 //! Shared here: query parameters, the running-direction choice, the cached statistics
 //! ([`crate::app::statistics`], shared with the API), the navigation.
 
 mod overview;
 mod section;
+mod track_model;
 mod weld;
 
 pub(crate) use overview::overview;
 pub(crate) use section::section;
+pub(crate) use track_model::track_model;
 pub(crate) use weld::weld;
 
 use super::layout::{NavItem, BASE};

@@ -1,6 +1,7 @@
-//! A section page (`/dashboard/sections/{id}`): Figs. 11/13–17, Table 2, the regressions
-//! and the maintenance list.
+//! A section page (`/dashboard/sections/{id}`): Figs. 11/12/13–17, Table 2, the regressions
+//! and the maintenance list; its track model has a page of its own (`…/track-model`).
 
+use super::track_model::track_model_href;
 use super::{
     bad_query, nav, param, pooled_gamma_text, stale_notice, statistics_of, DirChoice, Pairs,
 };
@@ -23,7 +24,7 @@ use crate::stats::{Level, LevelCounts};
 use crate::store;
 use crate::store::sections::Section;
 use crate::store::views as queries;
-use crate::store::welds::WeldRow;
+use crate::store::welds::{BasisPoints, WeldRow};
 use axum::extract::{OriginalUri, Path, Query, State};
 use axum::http::{HeaderMap, StatusCode, Uri};
 use axum::response::Response;
@@ -77,6 +78,8 @@ struct SectionData {
     offset: i64,
     /// Welds not at intervention yet whose trend crosses it within a year (first page).
     crossing: WeldPage,
+    /// Each weld's inclinations on the 5 mm and 25 mm bases (Fig. 12), a bounded sample.
+    bases: BasisPoints,
     dir: DirChoice,
 }
 
@@ -198,6 +201,7 @@ async fn load(
     let (n_meas, n_welds) = store::sections::counts(db, &section_id).await?;
     let n_stale = crate::app::staleness::stale_measurements(state, Some(&section_id)).await?;
     let n_warned = queries::welds_with_warnings(db, &section_id).await?;
+    let bases = crate::app::studies::inclination_bases(state, &section_id).await?;
     let answer = statistics_of(state, Some(&section_id)).await?;
     // Thin the scatters first, then name only the welds drawn.
     let scatters: Vec<Scatter> = answer
@@ -231,6 +235,7 @@ async fn load(
         list_pairs,
         offset,
         crossing,
+        bases,
         dir,
     })
 }
@@ -309,6 +314,10 @@ fn render(d: &SectionData) -> Markup {
                 sec.vehicle.wheel_load_n / 1e3
             ))
             " · contact " (contact_choice_text(sec.contact_model, d.default_contact))
+            " · "
+            a href=(track_model_href(section_id)) id="track-model-link" {
+                "track model (Figs. 3–6)"
+            }
         }
         @if st.welds_with_results < d.n_welds as usize {
             p class="notice" {
@@ -388,6 +397,7 @@ fn render(d: &SectionData) -> Markup {
                 "prob-force",
                 &force_sets,
             ))
+            (basis_chart(&d.bases, &links_to))
         }
         // Table 2 and the regressions.
         h2 id="statistics" { "Statistics (Table 2)" }
@@ -781,6 +791,11 @@ struct WeldLinks<'a> {
 }
 
 impl WeldLinks<'_> {
+    /// The page of weld `weld_id` of this section.
+    fn weld(&self, weld_id: &str) -> String {
+        weld_href(self.section_id, weld_id)
+    }
+
     fn href(&self, mkey: i64) -> String {
         match self.weld_ids.get(&mkey) {
             Some(w) => weld_href(self.section_id, w),
@@ -940,6 +955,88 @@ fn scatter_chart(
         dir.label()
     );
     figure(chart.render(), &caption)
+}
+
+/// Fig. 12: each weld's max absolute inclination on the 25 mm basis (the QI's numerator)
+/// against the one on the sample basis, with y = x and the count of welds above it.
+fn basis_chart(b: &BasisPoints, links_to: &WeldLinks<'_>) -> Markup {
+    let above = |p: &&store::welds::BasisPoint| {
+        p.max_abs_inclination_25mm_mrad
+            > p.max_abs_inclination_mrad + crate::app::studies::BASIS_TOLERANCE_MRAD
+    };
+    let (over, under): (Vec<_>, Vec<_>) = b.points.iter().partition(above);
+    let xy = |p: &store::welds::BasisPoint| {
+        (p.max_abs_inclination_mrad, p.max_abs_inclination_25mm_mrad)
+    };
+    let top = b
+        .points
+        .iter()
+        .map(|p| {
+            p.max_abs_inclination_mrad
+                .max(p.max_abs_inclination_25mm_mrad)
+        })
+        .fold(0.0, f64::max);
+    let shown = under.len();
+    let name = if b.stride > 1 {
+        format!(
+            "welds: 1 in {} by weld id, {shown} of n = {} shown",
+            b.stride, b.welds
+        )
+    } else {
+        format!("welds (n = {})", b.welds)
+    };
+    let mut chart = Chart::new(
+        "Max inclination: 25 mm basis against 5 mm basis (Fig. 12)",
+        "max absolute inclination, sample basis (5 mm) (mrad)",
+        "max absolute inclination, 25 mm basis (mrad)",
+    )
+    .id("basis-scatter")
+    .y_at_least(0.0)
+    .series(Series {
+        name,
+        colour: colour(0).into(),
+        mark: Mark::Points(2.5),
+        points: under.iter().map(|p| xy(p)).collect(),
+        links: under.iter().map(|p| links_to.weld(&p.weld_id)).collect(),
+    });
+    if !over.is_empty() {
+        chart = chart.series(Series {
+            name: format!("above y = x (data errors): {}", b.above),
+            colour: colour(1).into(),
+            mark: Mark::Points(3.5),
+            points: over.iter().map(|p| xy(p)).collect(),
+            links: over.iter().map(|p| links_to.weld(&p.weld_id)).collect(),
+        });
+    }
+    if top > 0.0 {
+        chart = chart.series(Series {
+            name: "y = x".into(),
+            colour: colour(6).into(),
+            mark: Mark::Dashed,
+            points: vec![(0.0, 0.0), (top, top)],
+            links: vec![],
+        });
+    }
+    html! {
+        figure {
+            (chart.render())
+            figcaption {
+                "Latest measurement per weld, 5-point-smoothed signal. The 25 mm slope is the mean \
+                 of five 5 mm slopes, so it can only be equal or smaller (the paper, Fig. 12): \
+                 welds above the line: "
+                span id="basis-above" class=[(b.above > 0).then_some("bad")] { (b.above) }
+                (format!(" of {}.", b.welds))
+                @if b.stride > 1 {
+                    (format!(
+                        " At most {} welds are drawn (1 in {} by weld id), the welds above the \
+                         line always; the count covers every weld.",
+                        crate::app::studies::MAX_BASIS_POINTS, b.stride
+                    ))
+                }
+                " Click a point for its weld."
+            }
+        }
+    }
 }
 
 fn inclination_density_chart(samples: &PopulationSamples, q: &QuantityStats) -> Markup {
