@@ -384,6 +384,31 @@ paths:
         '403': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
         '503': {$ref: '#/components/responses/Unavailable'}
+  /api/v1/sections/{section_id}/track-model:
+    parameters:
+      - {$ref: '#/components/parameters/section_id'}
+    get:
+      tags: [sections]
+      summary: The section's track model as the paper's Section 7 studies it (read).
+      description: |
+        Under the section's own parameters (the ones its results are computed with), linear contact:
+        P1 and P2 of a 2 mrad ramp of 25 mm and of 400 mm at 20, 40, …, 300 km/h and the line speed
+        (Figs. 5–6), and the contact force per unit irregularity |F̃/z̃| over 1–3000 Hz with its local
+        maxima (Fig. 3) for the section's support and every support stiffness ×1.5 and ×0.5. P1 is the
+        first local maximum of the force after the ramp starts; P2 the largest local maximum between
+        T₂/8 and T₂/2 (T₂ = 1/resonance_hz) while the ramp still rises, null when it does not develop.
+        The same numbers as the dashboard's track-model page and `weldforce ramp` / `weldforce spectrum`.
+      operationId: getTrackModel
+      responses:
+        '200':
+          description: The track model.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/TrackModel'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '403': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/measurements/{measurement_id}:
     parameters:
       - {$ref: '#/components/parameters/measurement_id'}
@@ -1336,6 +1361,50 @@ components:
         errors:
           type: array
           items: {$ref: '#/components/schemas/FieldError'}
+    TrackModel:
+      type: object
+      additionalProperties: false
+      required: [section_id, line_speed_kmh, rail, vehicle, track, hertz_stiffness_n_per_m, resonance_hz, ramp_inclination_mrad, ramps, spectra]
+      properties:
+        section_id: {type: string}
+        line_speed_kmh: {type: number}
+        rail: {type: string}
+        vehicle: {$ref: '#/components/schemas/VehicleParams'}
+        track: {$ref: '#/components/schemas/TrackParams'}
+        hertz_stiffness_n_per_m: {type: number}
+        resonance_hz: {type: [number, 'null'], description: The wheel-on-track resonance (Fig. 3's low peak).}
+        ramp_inclination_mrad: {type: number}
+        ramps:
+          type: array
+          description: 25 mm ramps at every speed, then 400 mm ramps.
+          items: {$ref: '#/components/schemas/RampPeaks'}
+        spectra:
+          type: array
+          description: The section's support (factor 1), then ×1.5, then ×0.5.
+          items:
+            type: object
+            additionalProperties: false
+            required: [support_factor, support_stiffness_n_per_m2, frequencies_hz, force_per_irregularity_n_per_m, peaks_hz]
+            properties:
+              support_factor: {type: number}
+              support_stiffness_n_per_m2: {type: number}
+              frequencies_hz: {type: array, items: {type: number}}
+              force_per_irregularity_n_per_m: {type: array, items: {type: number}}
+              peaks_hz: {type: array, items: {type: number}, description: Every local maximum, lowest first.}
+    RampPeaks:
+      description: P1 and P2 of one ramp at one speed (dynamic force, static load excluded), as `weldforce ramp --format json` prints them.
+      type: object
+      additionalProperties: false
+      required: [basis_mm, speed_kmh, p1_kn, p1_time_ms, p2_kn, p2_time_ms, max_force_kn, min_force_kn]
+      properties:
+        basis_mm: {type: number}
+        speed_kmh: {type: number}
+        p1_kn: {type: number}
+        p1_time_ms: {type: number}
+        p2_kn: {type: [number, 'null']}
+        p2_time_ms: {type: [number, 'null']}
+        max_force_kn: {type: number, description: Largest force of the record (the ramp and one period T₂ after it).}
+        min_force_kn: {type: number}
     VehicleParams:
       type: object
       additionalProperties: false

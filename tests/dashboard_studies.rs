@@ -209,6 +209,76 @@ async fn the_track_model_page_shows_the_ramp_study_of_the_sections_parameters() 
     assert!(String::from_utf8_lossy(&r.body).contains("nowhere"));
 }
 
+#[tokio::test(flavor = "multi_thread")]
+async fn the_api_answers_the_track_model_with_the_pages_numbers() {
+    let live = live().await;
+    create_section(
+        &live,
+        json!({"section_id": "slab", "name": "Slab", "line_speed_kmh": 250.0,
+               "rail": "60E1", "track": {"preset": "slab"}}),
+    )
+    .await;
+    // `live.get` checks the answer against openapi.yaml.
+    let v = live.get("/api/v1/sections/slab/track-model").await;
+    let (params, line) = params_of(&live, "slab").await;
+    let speeds = study_speeds_kmh(line);
+    let engine = Engine::new(params).expect("engine");
+    let rows = ramp_study(&engine, 2.0, &[25.0, 400.0], &speeds).expect("ramp study");
+    // Equal to round-off: the service's engine may hold longer (re-inverted) ramp tables.
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(1.0);
+    let api = v["ramps"].as_array().expect("ramps");
+    assert_eq!(api.len(), rows.len());
+    for (r, want) in api.iter().zip(&rows) {
+        let at = |k: &str| r[k].as_f64();
+        assert_eq!(at("basis_mm"), Some(want.basis_mm));
+        assert_eq!(at("speed_kmh"), Some(want.speed_kmh));
+        for (k, w) in [
+            ("p1_kn", Some(want.p1_kn)),
+            ("p1_time_ms", Some(want.p1_time_ms)),
+            ("p2_kn", want.p2_kn),
+            ("p2_time_ms", want.p2_time_ms),
+            ("max_force_kn", Some(want.max_force_kn)),
+            ("min_force_kn", Some(want.min_force_kn)),
+        ] {
+            match (at(k), w) {
+                (Some(a), Some(b)) => assert!(close(a, b), "{k}: {a} vs {b} in {r}"),
+                (None, None) => assert!(r[k].is_null(), "{k} in {r}"),
+                (a, b) => panic!("{k}: {a:?} vs {b:?} in {r}"),
+            }
+        }
+    }
+    assert_eq!(v["vehicle"], serde_json::to_value(params.vehicle).unwrap());
+    assert_eq!(v["track"], serde_json::to_value(params.track).unwrap());
+    let spectra = v["spectra"].as_array().expect("spectra");
+    let factors: Vec<f64> = spectra
+        .iter()
+        .map(|s| s["support_factor"].as_f64().unwrap())
+        .collect();
+    assert_eq!(factors, [1.0, 1.5, 0.5]);
+    assert_eq!(spectra[0]["frequencies_hz"].as_array().unwrap().len(), 3000);
+    // The page lists the same peaks, to one decimal.
+    let page = live.text("/dashboard/sections/slab/track-model").await;
+    let api_peaks: Vec<f64> = spectra[0]["peaks_hz"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| (f.as_f64().unwrap() * 10.0).round() / 10.0)
+        .collect();
+    assert_eq!(peaks(&page, "1"), api_peaks);
+    let r = live
+        .raw(
+            "GET",
+            "/api/v1/sections/nowhere/track-model",
+            &live.read(),
+            None,
+        )
+        .await;
+    assert_eq!(r.status, 404);
+    assert!(r
+        .header("content-type")
+        .is_some_and(|c| c.starts_with("application/problem+json")));
+}
+
 /// The `<svg id="basis-scatter">` of a section page.
 fn basis_svg(html: &str) -> &str {
     element(html, "svg", "id=\"basis-scatter\"")

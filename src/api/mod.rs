@@ -9,6 +9,7 @@ mod measurements;
 pub mod metrics;
 mod sections;
 pub mod statistics;
+mod studies;
 mod tokens;
 mod validate;
 mod welds;
@@ -50,6 +51,10 @@ pub fn routes(state: &AppState) -> Router<AppState> {
                 state.clone(),
                 server::upload_gate,
             )),
+        )
+        .route(
+            "/api/v1/sections/{section_id}/track-model",
+            get(studies::track_model),
         )
         .route("/api/v1/sections/{section_id}/welds", get(welds::list))
         .route(
