@@ -579,8 +579,22 @@ paths:
       description: |
         From the mean and sd (or CoV) of the max abs inclination alone: θ is lognormal, and through
         F = γ·V·θ (V in m/s, θ in mrad, F in kN) so is the max abs dynamic force at each speed, with
-        the same σ and μ + ln(γ·V). P(F > threshold_kn) (default 112.5 kN, the static wheel load:
-        contact loss) and, with `welds`, the expected count above it.
+        the same σ and μ + ln(γ·V) — the paper's Section 8 algebra: each speed's `force`,
+        `probability_above_threshold`, `expected_welds_above_threshold` and `density`.
+        P(F > threshold_kn) (default 112.5 kN, the static wheel load: contact loss) and, with
+        `welds`, the expected count above it.
+
+        That algebra leaves out how welds of one inclination scatter about the regression line.
+        With a population of at least 30 welds with results (the network, one `section_id` or one
+        `rail_profile`), each speed also has `force_with_scatter`: per population speed V the log
+        residuals r_i = ln F_i(V) − ln(γ̂·V·θ_i) of its welds (forward direction, γ̂ the pooled fit)
+        have mean m_V and sd s_V, and ln F ~ N(μ_θ + ln(γ·V) + m_V, σ_θ² + s_V²); at other speeds
+        m_V and s_V² are linear in V between the two neighbouring population speeds, constant
+        beyond (`residual_speeds_kmh`). A bootstrap over welds (whole welds with replacement,
+        `bootstrap_resamples` resamples from `seed`, reproducible) refits γ*, m*_V and s*_V per
+        resample and gives 95 % percentile intervals of γ (`gamma_bootstrap`, per rail profile in
+        `gamma_by_rail_profile`) and of the with-scatter exceedance (per speed `bootstrap`; with
+        the request's γ if given, else γ*). `methods` says which is which in one sentence each.
       operationId: forecast
       parameters:
         - {name: mean_inclination_mrad, in: query, required: true, description: Mean max abs inclination of the weld population., schema: {type: number, exclusiveMinimum: 0}}
@@ -589,7 +603,11 @@ paths:
         - {name: speeds_kmh, in: query, required: false, description: Comma-separated., schema: {type: string}}
         - {name: threshold_kn, in: query, required: false, schema: {type: number}}
         - {name: welds, in: query, required: false, schema: {type: integer}}
-        - {name: gamma, in: query, required: false, description: 'γ in kN per (m/s · mrad); default the network''s pooled fit when ≥ 30 welds have results, else 0.19 (gamma_source says which).', schema: {type: number}}
+        - {name: gamma, in: query, required: false, description: 'γ in kN per (m/s · mrad); default the population''s pooled fit when ≥ 30 of its welds have results, else 0.19 (gamma_source says which).', schema: {type: number}}
+        - {name: section_id, in: query, required: false, description: 'The population is this section''s welds (default the network); unknown: 404.', schema: {type: string}}
+        - {name: rail_profile, in: query, required: false, description: 'The population is the network''s welds on sections of this rail, 54E1 or 60E1 (UIC54/UIC60 as the sections accept them); not with section_id.', schema: {type: string}}
+        - {name: bootstrap_resamples, in: query, required: false, description: 'Bootstrap resamples over welds; 0 = no bootstrap.', schema: {type: integer, minimum: 0, maximum: 2000, default: 200}}
+        - {name: seed, in: query, required: false, description: 'Bootstrap seed (unsigned 64-bit); the same seed gives the same intervals.', schema: {type: integer, minimum: 0, default: 1}}
       responses:
         '200':
           description: The forecast.
@@ -599,6 +617,7 @@ paths:
         '400': {$ref: '#/components/responses/Problem'}
         '401': {$ref: '#/components/responses/Problem'}
         '403': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
         '503': {$ref: '#/components/responses/Unavailable'}
   /api/v1/export/welds.csv:
@@ -683,6 +702,21 @@ paths:
         '200': {$ref: '#/components/responses/Html'}
         '303': {description: Not signed in; redirect to the sign-in form.}
         '400': {$ref: '#/components/responses/Html'}
+        '401': {$ref: '#/components/responses/Html'}
+        '403': {$ref: '#/components/responses/Html'}
+        '404': {$ref: '#/components/responses/Html'}
+        '503': {$ref: '#/components/responses/UnavailablePage'}
+  /dashboard/sections/{section_id}/track-model:
+    parameters:
+      - {$ref: '#/components/parameters/section_id'}
+    get:
+      tags: [dashboard]
+      summary: The section's track model (Figs. 3, 5, 6 under its parameters), the page of GET /api/v1/sections/{section_id}/track-model (read).
+      operationId: dashboardTrackModel
+      security: [{cookie: []}, {bearer: []}, {}]
+      responses:
+        '200': {$ref: '#/components/responses/Html'}
+        '303': {description: Not signed in; redirect to the sign-in form.}
         '401': {$ref: '#/components/responses/Html'}
         '403': {$ref: '#/components/responses/Html'}
         '404': {$ref: '#/components/responses/Html'}
@@ -1312,7 +1346,7 @@ components:
     ForecastSpeed:
       type: object
       additionalProperties: false
-      required: [speed_kmh, speed_mps, force, probability_above_threshold, expected_welds_above_threshold, density]
+      required: [speed_kmh, speed_mps, force, probability_above_threshold, expected_welds_above_threshold, density, force_with_scatter, bootstrap]
       properties:
         speed_kmh: {type: number}
         speed_mps: {type: number}
@@ -1320,20 +1354,112 @@ components:
         probability_above_threshold: {type: number, minimum: 0, maximum: 1}
         expected_welds_above_threshold: {type: [number, 'null'], minimum: 0}
         density: {oneOf: [{type: 'null'}, {$ref: '#/components/schemas/StatDensityKn'}]}
-    Forecast:
-      description: The lognormal force distribution per speed forecast from inclination statistics (Section 8).
+        force_with_scatter:
+          description: 'null: the population has fewer than 30 welds with results (or no speed with 30 residuals).'
+          oneOf: [{type: 'null'}, {$ref: '#/components/schemas/ForecastWithScatter'}]
+        bootstrap:
+          description: 'null: bootstrap_resamples = 0 or no with-scatter forecast.'
+          oneOf: [{type: 'null'}, {$ref: '#/components/schemas/ForecastSpeedBootstrap'}]
+    ForecastWithScatter:
+      description: The force distribution with the welds' scatter about the regression, ln F ~ N(μ_θ + ln(γ·V) + m_V, σ_θ² + s_V²).
       type: object
       additionalProperties: false
-      required: [gamma_kn_per_mps_mrad, gamma_source, threshold_kn, welds, dispersion_source, inclination, speeds, network_welds_with_results]
+      required: [mu_ln_kn, sigma_ln, mean_kn, sd_kn, cov, median_kn, p90_kn, p95_kn, p99_kn, p999_kn,
+                 probability_above_threshold, expected_welds_above_threshold, log_residual_mean, log_residual_sd,
+                 residual_welds, residual_speeds_kmh]
+      properties:
+        mu_ln_kn: {type: number}
+        sigma_ln: {type: number, exclusiveMinimum: 0}
+        mean_kn: {type: [number, 'null']}
+        sd_kn: {type: [number, 'null']}
+        cov: {type: [number, 'null']}
+        median_kn: {type: [number, 'null']}
+        p90_kn: {type: [number, 'null']}
+        p95_kn: {type: [number, 'null']}
+        p99_kn: {type: [number, 'null']}
+        p999_kn: {type: [number, 'null']}
+        probability_above_threshold: {type: number, minimum: 0, maximum: 1}
+        expected_welds_above_threshold: {type: [number, 'null'], minimum: 0}
+        log_residual_mean: {type: number, description: 'm_V, mean of ln F − ln(γ̂·V·θ) over the welds.'}
+        log_residual_sd: {type: number, minimum: 0, description: 's_V (divisor n − 1).'}
+        residual_welds: {type: integer, minimum: 0, description: Welds with residuals at the speed used (the fewer of the two when interpolating).}
+        residual_speeds_kmh: {type: array, minItems: 1, maxItems: 2, items: {type: number}, description: The one or two population speeds m_V and s_V come from.}
+    ForecastSpeedBootstrap:
+      description: 95 % percentile interval over the bootstrap resamples of the with-scatter P(F > threshold).
+      type: object
+      additionalProperties: false
+      required: [probability_above_threshold_ci95_low, probability_above_threshold_ci95_high]
+      properties:
+        probability_above_threshold_ci95_low: {type: number, minimum: 0, maximum: 1}
+        probability_above_threshold_ci95_high: {type: number, minimum: 0, maximum: 1}
+    ForecastGammaBootstrap:
+      description: The population's pooled γ̂ (forward, all points) with its 95 % bootstrap percentile interval.
+      type: object
+      additionalProperties: false
+      required: [resamples, seed, gamma_kn_per_mps_mrad, gamma_ci95_low_kn_per_mps_mrad, gamma_ci95_high_kn_per_mps_mrad]
+      properties:
+        resamples: {type: integer, minimum: 1}
+        seed: {type: integer, minimum: 0}
+        gamma_kn_per_mps_mrad: {type: number, exclusiveMinimum: 0}
+        gamma_ci95_low_kn_per_mps_mrad: {type: [number, 'null']}
+        gamma_ci95_high_kn_per_mps_mrad: {type: [number, 'null']}
+    ForecastGammaByRailProfile:
+      description: γ of the population's welds on one rail profile; the interval from the bootstrap of the request (null with 0 resamples or fewer than 30 welds with results).
+      type: object
+      additionalProperties: false
+      required: [rail_profile, welds_with_results, gamma_kn_per_mps_mrad, gamma_ci95_low_kn_per_mps_mrad, gamma_ci95_high_kn_per_mps_mrad]
+      properties:
+        rail_profile: {type: string}
+        welds_with_results: {type: integer, minimum: 1}
+        gamma_kn_per_mps_mrad: {type: [number, 'null']}
+        gamma_ci95_low_kn_per_mps_mrad: {type: [number, 'null']}
+        gamma_ci95_high_kn_per_mps_mrad: {type: [number, 'null']}
+    ForecastPopulation:
+      description: The welds γ, the scatter and the bootstrap come from.
+      type: object
+      additionalProperties: false
+      required: [scope, section_id, rail_profile, welds_with_results]
+      properties:
+        scope: {type: string, enum: [network, section, rail_profile]}
+        section_id: {type: [string, 'null']}
+        rail_profile: {type: [string, 'null']}
+        welds_with_results: {type: integer, minimum: 0}
+    ForecastMethods:
+      description: One sentence per method.
+      type: object
+      additionalProperties: false
+      required: [force, force_with_scatter, bootstrap]
+      properties:
+        force: {type: string, description: 'The paper''s Section 8 algebra (each speed''s force, probability_above_threshold, expected_welds_above_threshold, density).'}
+        force_with_scatter: {type: string}
+        bootstrap: {type: string}
+    Forecast:
+      description: The lognormal force distribution per speed forecast from inclination statistics (Section 8), with and without the welds' scatter about the regression.
+      type: object
+      additionalProperties: false
+      required: [gamma_kn_per_mps_mrad, gamma_source, threshold_kn, welds, dispersion_source, inclination, speeds, network_welds_with_results,
+                 methods, population, gamma_bootstrap, gamma_by_rail_profile]
       properties:
         gamma_kn_per_mps_mrad: {type: number, exclusiveMinimum: 0}
-        gamma_source: {type: string, enum: [request, network_pooled_fit, paper_default]}
+        gamma_source:
+          type: string
+          enum: [request, network_pooled_fit, population_pooled_fit, paper_default]
+          description: 'population_pooled_fit: the pooled fit of the section or rail profile asked for.'
         threshold_kn: {type: number, exclusiveMinimum: 0}
         welds: {type: [integer, 'null'], minimum: 1}
         dispersion_source: {type: string, enum: [sd, cov, table2_cov]}
         inclination: {$ref: '#/components/schemas/ForecastDistributionMrad'}
         speeds: {type: array, items: {$ref: '#/components/schemas/ForecastSpeed'}}
         network_welds_with_results: {type: integer, minimum: 0}
+        methods: {$ref: '#/components/schemas/ForecastMethods'}
+        population: {$ref: '#/components/schemas/ForecastPopulation'}
+        gamma_bootstrap:
+          description: 'null: bootstrap_resamples = 0 or no with-scatter forecast.'
+          oneOf: [{type: 'null'}, {$ref: '#/components/schemas/ForecastGammaBootstrap'}]
+        gamma_by_rail_profile:
+          description: One entry per rail profile when the population has welds with results on two or more; else empty.
+          type: array
+          items: {$ref: '#/components/schemas/ForecastGammaByRailProfile'}
     Status:
       type: object
       additionalProperties: false

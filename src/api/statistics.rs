@@ -4,9 +4,10 @@
 
 use super::validate::check_id;
 use super::{ApiPath, AppError, AppState, FieldError, RequireRead};
-use crate::app::statistics::{self as app_statistics, ForecastRequest};
-use crate::model::CacheUsage;
+use crate::app::statistics::{self as app_statistics, ForecastRequest, ForecastScope};
+use crate::model::{CacheUsage, RailPreset};
 use crate::stats::forecast::{Dispersion, STATIC_WHEEL_LOAD_KN, TABLE2_SPEEDS_KMH};
+use crate::stats::{DEFAULT_BOOTSTRAP_RESAMPLES, DEFAULT_BOOTSTRAP_SEED, MAX_BOOTSTRAP_RESAMPLES};
 use crate::store::population::PopulationFilter;
 use axum::extract::{Query, RawQuery, State};
 use axum::http::{header, HeaderName, HeaderValue};
@@ -217,8 +218,51 @@ pub async fn statistics(
     answer(&state, filter).await
 }
 
+/// A whole number of `key` within `0..=max` (422 naming the field otherwise; `what` says
+/// what is expected).
+fn parse_count(key: &str, v: &str, max: u64, what: &str) -> Result<u64, AppError> {
+    match v.trim().parse::<u64>() {
+        Ok(n) if n <= max => Ok(n),
+        _ => Err(AppError::invalid_field(
+            key,
+            format!("'{}' is not {what}", crate::app::clip(v)),
+        )),
+    }
+}
+
+/// The forecast's population from `section_id` or `rail_profile` (not both).
+fn forecast_scope(pairs: &Pairs) -> Result<ForecastScope, AppError> {
+    let section = single(pairs, "section_id")?;
+    let rail = single(pairs, "rail_profile")?;
+    match (section, rail) {
+        (Some(_), Some(_)) => Err(AppError::invalid_field(
+            "rail_profile",
+            "give section_id or rail_profile, not both",
+        )),
+        (Some(id), None) => {
+            let id = id.trim();
+            check_id(id).map_err(|e| AppError::invalid_field("section_id", e))?;
+            Ok(ForecastScope::Section(id.to_string()))
+        }
+        (None, Some(r)) => r
+            .trim()
+            .parse::<RailPreset>()
+            .map(|p| ForecastScope::RailProfile(p.as_str().to_string()))
+            .map_err(|_| {
+                AppError::invalid_field(
+                    "rail_profile",
+                    format!(
+                        "unknown rail profile '{}' (known: 54E1, 60E1)",
+                        crate::app::clip(r)
+                    ),
+                )
+            }),
+        (None, None) => Ok(ForecastScope::Network),
+    }
+}
+
 /// `GET /api/v1/forecast?mean_inclination_mrad=&sd_inclination_mrad=|cov_inclination=
-/// &speeds_kmh=&threshold_kn=&welds=&gamma=`.
+/// &speeds_kmh=&threshold_kn=&welds=&gamma=&section_id=|rail_profile=&bootstrap_resamples=&seed=`.
 pub async fn forecast_handler(
     State(state): State<AppState>,
     _auth: RequireRead,
@@ -235,6 +279,10 @@ pub async fn forecast_handler(
             "threshold_kn",
             "welds",
             "gamma",
+            "section_id",
+            "rail_profile",
+            "bootstrap_resamples",
+            "seed",
         ],
     )?;
     let num = |key: &str| -> Result<Option<f64>, AppError> {
@@ -282,6 +330,20 @@ pub async fn forecast_handler(
         })?),
     };
     let gamma = num("gamma")?;
+    let scope = forecast_scope(&pairs)?;
+    let bootstrap_resamples = match single(&pairs, "bootstrap_resamples")? {
+        Some(v) => parse_count(
+            "bootstrap_resamples",
+            v,
+            MAX_BOOTSTRAP_RESAMPLES as u64,
+            &format!("a whole number within 0..={MAX_BOOTSTRAP_RESAMPLES}"),
+        )?,
+        None => DEFAULT_BOOTSTRAP_RESAMPLES as u64,
+    };
+    let seed = match single(&pairs, "seed")? {
+        Some(v) => parse_count("seed", v, u64::MAX, "an unsigned 64-bit integer")?,
+        None => DEFAULT_BOOTSTRAP_SEED,
+    };
     let answer = app_statistics::forecast(
         &state,
         ForecastRequest {
@@ -291,6 +353,11 @@ pub async fn forecast_handler(
             threshold_kn,
             welds,
             gamma,
+            scope,
+            // At most MAX_BOOTSTRAP_RESAMPLES (2000): fits any usize.
+            bootstrap_resamples: usize::try_from(bootstrap_resamples)
+                .unwrap_or(MAX_BOOTSTRAP_RESAMPLES),
+            seed,
         },
     )
     .await?;

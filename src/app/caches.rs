@@ -104,6 +104,7 @@ mod tests {
             },
             body: bytes::Bytes::from(vec![b' '; body_bytes]),
             samples: PopulationSamples::default(),
+            uncertainty: Default::default(),
         })
     }
 

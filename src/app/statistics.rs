@@ -10,11 +10,14 @@ use crate::stats::forecast::{
     forecast as forecast_of, Dispersion, Forecast, ForecastInput, GammaSource,
     MIN_WELDS_FOR_NETWORK_GAMMA, PAPER_GAMMA,
 };
-use crate::stats::{population_statistics, PopulationStatistics, StatsOptions};
+use crate::stats::{
+    population_statistics, PopulationStatistics, PopulationUncertainty, RegressionData,
+    StatsOptions, MAX_BOOTSTRAP_RESAMPLES,
+};
 use crate::store::population::{self, Population, PopulationFilter};
 use bytes::Bytes;
 use serde::Serialize;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// What a statistics answer was computed over.
 #[derive(Debug, Clone, Serialize)]
@@ -117,6 +120,29 @@ pub struct StatisticsAnswer {
     pub body: Bytes,
     /// The welds behind the numbers, for charts.
     pub samples: PopulationSamples,
+    /// The forecast's scatter and bootstrap of this population, filled on first use.
+    pub uncertainty: UncertaintyCache,
+}
+
+/// Most (resamples, seed) pairs whose bootstrap one answer keeps.
+const UNCERTAINTY_ENTRIES: usize = 4;
+
+/// The scatter and bootstrap replicates of one answer's population per (resamples, seed).
+/// They depend only on the population (the answer's data version) and on those two, never
+/// on a request's inclination moments, so they live and expire with the answer.
+#[derive(Default)]
+pub struct UncertaintyCache(Mutex<Vec<UncertaintyEntry>>);
+
+/// One kept (resamples, seed) and its uncertainty (`None`: the population has none).
+type UncertaintyEntry = ((usize, u64), Option<Arc<PopulationUncertainty>>);
+
+impl std::fmt::Debug for UncertaintyCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.0.lock().map_or(0, |v| v.len());
+        f.debug_struct("UncertaintyCache")
+            .field("entries", &n)
+            .finish()
+    }
 }
 
 impl StatisticsAnswer {
@@ -131,6 +157,48 @@ impl StatisticsAnswer {
         self.response
             .statistics
             .pooled_gamma_for_forecast(MIN_WELDS_FOR_NETWORK_GAMMA)
+    }
+
+    /// The population's scatter about its pooled γ and, with `resamples` > 0, its bootstrap
+    /// from `seed`; `None` below [`MIN_WELDS_FOR_NETWORK_GAMMA`] welds with results or without
+    /// a population speed. Kept in this answer; CPU work when not kept yet (call it on the
+    /// read pool).
+    pub fn uncertainty(&self, resamples: usize, seed: u64) -> Option<Arc<PopulationUncertainty>> {
+        let gamma = self.forecast_gamma()?;
+        // Without resamples the seed plays no part: one entry serves every seed.
+        let key = (resamples, if resamples == 0 { 0 } else { seed });
+        let lock = || match self.uncertainty.0.lock() {
+            Ok(g) => g,
+            Err(poisoned) => poisoned.into_inner(),
+        };
+        if let Some((_, u)) = lock().iter().find(|(k, _)| *k == key) {
+            return u.clone();
+        }
+        // Computed outside the lock: a concurrent request for another seed need not wait.
+        let u = self
+            .regression_data()
+            .uncertainty(gamma, resamples, seed)
+            .map(Arc::new);
+        let mut kept = lock();
+        if !kept.iter().any(|(k, _)| *k == key) {
+            if kept.len() >= UNCERTAINTY_ENTRIES {
+                kept.remove(0);
+            }
+            kept.push((key, u.clone()));
+        }
+        u
+    }
+
+    /// The samples' forward forces as the scatter and the bootstrap read them (f32 samples:
+    /// 7 significant digits, far below any statistical uncertainty).
+    fn regression_data(&self) -> RegressionData {
+        let s = &self.samples;
+        let thetas: Vec<f64> = s.inclinations_mrad.iter().map(|&t| f64::from(t)).collect();
+        let speeds: Vec<f64> = s.speeds.iter().map(|c| c.speed_kmh).collect();
+        RegressionData::new(&thetas, &speeds, |i, k| {
+            let f = *s.speeds[k].forward_kn.get(i)?;
+            f.is_finite().then(|| f64::from(f))
+        })
     }
 }
 
@@ -218,6 +286,7 @@ pub async fn compute(
         response,
         body,
         samples,
+        uncertainty: UncertaintyCache::default(),
     })
 }
 
@@ -229,6 +298,17 @@ pub async fn network_gamma(state: &AppState) -> Result<(usize, Option<f64>), App
         net.response.statistics.welds_with_results,
         net.forecast_gamma(),
     ))
+}
+
+/// Which welds a forecast takes its γ, scatter and bootstrap from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ForecastScope {
+    /// Every weld of the network.
+    Network,
+    /// The welds of one section.
+    Section(String),
+    /// The network's welds on sections of one rail profile (`54E1`, `60E1`).
+    RailProfile(String),
 }
 
 /// A forecast request (Section 8): the inclinations of a population of welds and where to
@@ -245,30 +325,152 @@ pub struct ForecastRequest {
     pub threshold_kn: f64,
     /// Number of welds for expected counts, if given.
     pub welds: Option<u64>,
-    /// γ to use; None = the network's pooled γ when it has enough welds, else the paper's.
+    /// γ to use; None = the population's pooled γ when it has enough welds, else the paper's.
     pub gamma: Option<f64>,
+    /// The population.
+    pub scope: ForecastScope,
+    /// Bootstrap resamples (0 = none, at most [`MAX_BOOTSTRAP_RESAMPLES`]).
+    pub bootstrap_resamples: usize,
+    /// Bootstrap seed.
+    pub seed: u64,
 }
 
-/// A forecast and the size of the network whose γ it may have used.
+/// The population a forecast used.
+#[derive(Debug, Clone, Serialize)]
+pub struct ForecastPopulation {
+    /// `network`, `section` or `rail_profile`.
+    pub scope: &'static str,
+    /// The section, for `section`.
+    pub section_id: Option<String>,
+    /// The rail profile, for `rail_profile`.
+    pub rail_profile: Option<String>,
+    /// Its welds with results (what decides whether its own γ is used).
+    pub welds_with_results: usize,
+}
+
+/// γ of the welds of one rail profile of the population, with its bootstrap interval.
+#[derive(Debug, Clone, Serialize)]
+pub struct RailProfileGamma {
+    /// The rail profile.
+    pub rail_profile: String,
+    /// Its welds with results.
+    pub welds_with_results: usize,
+    /// Its pooled γ (forward, all points), kN per (m/s · mrad).
+    pub gamma_kn_per_mps_mrad: Option<f64>,
+    /// 2.5 % bootstrap percentile (null with 0 resamples or fewer than 30 welds).
+    pub gamma_ci95_low_kn_per_mps_mrad: Option<f64>,
+    /// 97.5 % bootstrap percentile.
+    pub gamma_ci95_high_kn_per_mps_mrad: Option<f64>,
+}
+
+/// A forecast, the population it used and the size of the network.
 #[derive(Debug, Clone, Serialize)]
 pub struct ForecastAnswer {
     /// The forecast.
     #[serde(flatten)]
     pub forecast: Forecast,
-    /// Welds of the network with results (what decides whether its own γ is used).
+    /// Welds of the network with results.
     pub network_welds_with_results: usize,
+    /// The population γ, scatter and bootstrap came from.
+    pub population: ForecastPopulation,
+    /// γ per rail profile when the population has welds of two or more (else empty).
+    pub gamma_by_rail_profile: Vec<RailProfileGamma>,
 }
 
-/// The forecast of Section 8 with γ chosen as [`ForecastRequest::gamma`] says.
+/// The cached statistics of the sections `ids` (none when empty: not the whole network).
+async fn statistics_of_sections(
+    state: &AppState,
+    ids: &[String],
+) -> Result<Option<Arc<StatisticsAnswer>>, AppError> {
+    if ids.is_empty() {
+        return Ok(None);
+    }
+    let filter = PopulationFilter {
+        section_ids: ids.to_vec(),
+        ..PopulationFilter::default()
+    };
+    Ok(Some(statistics(state, filter).await?.0))
+}
+
+/// The statistics of each rail profile among the sections `ids` (all when empty) that has
+/// welds with results, when there are two or more such profiles.
+async fn rail_profile_answers(
+    state: &AppState,
+    ids: &[String],
+) -> Result<Vec<(String, Arc<StatisticsAnswer>)>, AppError> {
+    let groups = population::sections_by_rail(&state.db, ids).await?;
+    if groups.len() < 2 {
+        return Ok(Vec::new());
+    }
+    let mut out = Vec::with_capacity(groups.len());
+    for (rail, sections) in groups {
+        if let Some(a) = statistics_of_sections(state, &sections).await? {
+            if a.response.statistics.welds_with_results > 0 {
+                out.push((rail, a));
+            }
+        }
+    }
+    if out.len() < 2 {
+        out.clear();
+    }
+    Ok(out)
+}
+
+/// The forecast of Section 8 for the population of [`ForecastRequest::scope`], with γ chosen
+/// as [`ForecastRequest::gamma`] says: the paper's algebra, the forecast with the welds'
+/// scatter about the regression, and bootstrap intervals over welds. Unknown section: 404.
 pub async fn forecast(state: &AppState, req: ForecastRequest) -> Result<ForecastAnswer, AppError> {
-    // The network's own γ is looked up even when one is given, to report its size.
-    let (network_welds, network_gamma) = network_gamma(state).await?;
-    let (gamma, gamma_source) = match (req.gamma, network_gamma) {
+    if req.bootstrap_resamples > MAX_BOOTSTRAP_RESAMPLES {
+        return Err(AppError::invalid_field(
+            "bootstrap_resamples",
+            format!("at most {MAX_BOOTSTRAP_RESAMPLES}"),
+        ));
+    }
+    // The network's statistics are looked up whatever the scope, to report its size.
+    let (net, _) = statistics(state, PopulationFilter::default()).await?;
+    let network_welds = net.response.statistics.welds_with_results;
+    let (answer, population_sections, scope) = match &req.scope {
+        ForecastScope::Network => (Some(net.clone()), Vec::new(), ("network", None, None)),
+        ForecastScope::Section(id) => {
+            let ids = vec![id.clone()];
+            let a = statistics_of_sections(state, &ids).await?;
+            (a, ids, ("section", Some(id.clone()), None))
+        }
+        ForecastScope::RailProfile(rail) => {
+            let ids = population::sections_by_rail(&state.db, &[])
+                .await?
+                .into_iter()
+                .find(|(r, _)| r == rail)
+                .map(|(_, ids)| ids)
+                .unwrap_or_default();
+            // No section of that rail: an empty population (the paper's γ), not the network.
+            let a = statistics_of_sections(state, &ids).await?;
+            (a, ids, ("rail_profile", None, Some(rail.clone())))
+        }
+    };
+    // One rail per section: only the network (or a future multi-section scope) can split.
+    let profiles = match req.scope {
+        ForecastScope::Network => rail_profile_answers(state, &population_sections).await?,
+        _ => Vec::new(),
+    };
+    let population_gamma = answer.as_ref().and_then(|a| a.forecast_gamma());
+    let (gamma, gamma_source) = match (req.gamma, population_gamma) {
         (Some(g), _) => (g, GammaSource::Request),
-        (None, Some(g)) => (g, GammaSource::NetworkPooledFit),
+        (None, Some(g)) if req.scope == ForecastScope::Network => {
+            (g, GammaSource::NetworkPooledFit)
+        }
+        (None, Some(g)) => (g, GammaSource::PopulationPooledFit),
         (None, None) => (PAPER_GAMMA, GammaSource::PaperDefault),
     };
-    let input = ForecastInput {
+    let population = ForecastPopulation {
+        scope: scope.0,
+        section_id: scope.1,
+        rail_profile: scope.2,
+        welds_with_results: answer
+            .as_ref()
+            .map_or(0, |a| a.response.statistics.welds_with_results),
+    };
+    let mut input = ForecastInput {
         mean_inclination_mrad: req.mean_inclination_mrad,
         dispersion: req.dispersion,
         speeds_kmh: req.speeds_kmh,
@@ -277,14 +479,41 @@ pub async fn forecast(state: &AppState, req: ForecastRequest) -> Result<Forecast
         gamma,
         gamma_source,
         density_points: 61,
+        uncertainty: None,
     };
-    // The density and the per-speed distributions are CPU work of a read: on the read pool.
-    let f = state
+    let (resamples, seed) = (req.bootstrap_resamples, req.seed);
+    // The bootstrap, densities and distributions are CPU work of a read: on the read pool.
+    let (f, gamma_by_rail_profile) = state
         .compute
-        .run_read(move |_| forecast_of(&input))
+        .run_read(move |_| {
+            // The paper's algebra first: it checks every field before any resampling.
+            let paper = forecast_of(&input)?;
+            let profiles: Vec<RailProfileGamma> = profiles
+                .iter()
+                .map(|(rail, a)| {
+                    let ci = (resamples > 0)
+                        .then(|| a.uncertainty(resamples, seed))
+                        .flatten()
+                        .and_then(|u| u.bootstrap.as_ref().and_then(|b| b.gamma_ci95()));
+                    RailProfileGamma {
+                        rail_profile: rail.clone(),
+                        welds_with_results: a.response.statistics.welds_with_results,
+                        gamma_kn_per_mps_mrad: a.response.statistics.pooled_gamma_for_forecast(1),
+                        gamma_ci95_low_kn_per_mps_mrad: ci.map(|c| c.0),
+                        gamma_ci95_high_kn_per_mps_mrad: ci.map(|c| c.1),
+                    }
+                })
+                .collect();
+            input.uncertainty = answer.and_then(|a| a.uncertainty(resamples, seed));
+            let f = match input.uncertainty {
+                Some(_) => forecast_of(&input)?,
+                None => paper,
+            };
+            Ok((f, profiles))
+        })
         .await
         .map_err(|e| AppError::internal(format!("forecast: {e}")))?
-        .map_err(|e| {
+        .map_err(|e: crate::stats::ForecastError| {
             AppError::unprocessable(
                 e.to_string(),
                 e.problems
@@ -296,5 +525,7 @@ pub async fn forecast(state: &AppState, req: ForecastRequest) -> Result<Forecast
     Ok(ForecastAnswer {
         forecast: f,
         network_welds_with_results: network_welds,
+        population,
+        gamma_by_rail_profile,
     })
 }

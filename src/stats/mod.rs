@@ -15,12 +15,14 @@ pub mod lognormal;
 pub mod population;
 pub mod regression;
 pub mod trend;
+pub mod uncertainty;
 
 pub use descriptive::{percentile, Summary};
 pub use fit::{GoodnessOfFit, HypothesisTest, ProbabilityPlot, TestResult};
 pub use forecast::{
-    forecast, Dispersion, Forecast, ForecastError, ForecastInput, GammaSource, SpeedForecast,
-    MIN_WELDS_FOR_NETWORK_GAMMA, PAPER_GAMMA, STATIC_WHEEL_LOAD_KN,
+    forecast, Dispersion, Forecast, ForecastError, ForecastInput, ForecastMethods, GammaBootstrap,
+    GammaSource, ScatterForecast, SpeedBootstrap, SpeedForecast, MIN_WELDS_FOR_NETWORK_GAMMA,
+    PAPER_GAMMA, STATIC_WHEEL_LOAD_KN,
 };
 pub use levels::{Level, LevelBasis, LevelCounts, LevelError, LevelScheme};
 pub use lognormal::{Density, LognormalFit};
@@ -31,6 +33,10 @@ pub use population::{
 };
 pub use regression::{GammaEstimate, LineFit};
 pub use trend::{LinearTrend, DAYS_PER_YEAR, MIN_TREND_SPAN_DAYS};
+pub use uncertainty::{
+    Bootstrap, PopulationUncertainty, RegressionData, ScatterModel, DEFAULT_BOOTSTRAP_RESAMPLES,
+    DEFAULT_BOOTSTRAP_SEED, MAX_BOOTSTRAP_RESAMPLES,
+};
 
 use serde::ser::{SerializeMap, Serializer};
 use serde::Serialize;

@@ -378,6 +378,28 @@ pub async fn missing_sections(
         .collect())
 }
 
+/// The rail profiles of the sections among `ids` (every section when empty), each with its
+/// sections, both sorted: the populations of the forecast's per-profile γ and `rail_profile`.
+pub async fn sections_by_rail(
+    pool: &SqlitePool,
+    ids: &[String],
+) -> Result<Vec<(String, Vec<String>)>, StoreError> {
+    let mut qb = QueryBuilder::<Sqlite>::new("SELECT rail, section_id FROM sections");
+    if !ids.is_empty() {
+        push_in(&mut qb, " WHERE section_id", ids);
+    }
+    qb.push(" ORDER BY rail, section_id");
+    let rows: Vec<(String, String)> = qb.build_query_as().fetch_all(pool).await?;
+    let mut out: Vec<(String, Vec<String>)> = Vec::new();
+    for (rail, id) in rows {
+        match out.last_mut() {
+            Some((r, v)) if *r == rail => v.push(id),
+            _ => out.push((rail, vec![id])),
+        }
+    }
+    Ok(out)
+}
+
 /// The network's pooled γ for the forecast: welds (latest measurement each) with results, and
 /// the slope through the origin of the forward max abs force on V·θ over all their (weld,
 /// speed) points — the estimator of `PooledGamma::all_points` (forward) of the statistics,

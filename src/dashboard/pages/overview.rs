@@ -2,6 +2,7 @@
 
 use super::{nav, pooled_gamma_text, stale_notice, statistics_of, DirChoice};
 use crate::app::statistics::StatisticsAnswer;
+use crate::app::statistics::{ForecastAnswer, ForecastRequest, ForecastScope};
 use crate::app::AppError;
 use crate::app::AppState;
 use crate::dashboard::layout::{
@@ -11,11 +12,9 @@ use crate::dashboard::layout::{
 use crate::dashboard::svg::{colour, Chart, LegendPos, Mark, Series};
 use crate::dashboard::{html_response, reader, PageError};
 use crate::http::RequireRead;
-use crate::stats::forecast::{
-    forecast, Dispersion, Forecast, ForecastInput, GammaSource, PAPER_GAMMA,
-};
-use crate::stats::PopulationStatistics;
+use crate::stats::forecast::{Dispersion, Forecast, GammaSource};
 use crate::stats::{Level, LevelCounts};
+use crate::stats::{PopulationStatistics, DEFAULT_BOOTSTRAP_RESAMPLES, DEFAULT_BOOTSTRAP_SEED};
 use crate::store::views::{self as queries, Progress, SectionOverview, WorstWeld};
 use axum::extract::{OriginalUri, State};
 use axum::http::{HeaderMap, StatusCode};
@@ -52,12 +51,13 @@ enum ForecastView {
     NoWelds,
     /// The forecast rejected its input.
     Failed(String),
-    /// The forecast and the inclination summary it came from.
+    /// The forecast (the API's answer to the same request) and the inclination summary it
+    /// came from.
     Ready {
         mean: f64,
         sd: Option<f64>,
         n: usize,
-        forecast: Box<Forecast>,
+        answer: Box<ForecastAnswer>,
     },
 }
 
@@ -95,7 +95,7 @@ async fn load(state: &AppState, signed_in: bool) -> Result<OverviewData, PageErr
         );
     }
     let n_welds_total: i64 = sections.iter().map(|s| s.welds).sum();
-    let forecast = forecast_view(&state.config.speeds_kmh, &net, &sections, n_welds_total);
+    let forecast = forecast_view(state, &net, &sections, n_welds_total).await?;
     Ok(OverviewData {
         signed_in,
         sections,
@@ -110,49 +110,49 @@ async fn load(state: &AppState, signed_in: bool) -> Result<OverviewData, PageErr
     })
 }
 
-/// The network's forecast at the configured speeds and every section's line speed, with the
-/// network's own pooled γ when it has enough welds.
-fn forecast_view(
-    config_speeds: &[f64],
+/// The network's forecast at the configured speeds and every section's line speed, from the
+/// network's inclination mean and sd, through the forecast use case the API answers
+/// `GET /api/v1/forecast` with (the network's own pooled γ when it has enough welds; the
+/// default bootstrap), so the page shows the API's numbers.
+async fn forecast_view(
+    state: &AppState,
     net: &StatisticsAnswer,
     sections: &[SectionOverview],
     welds: i64,
-) -> ForecastView {
+) -> Result<ForecastView, PageError> {
     let Some(sum) = net.response.statistics.inclination.summary.as_ref() else {
-        return ForecastView::NoWelds;
+        return Ok(ForecastView::NoWelds);
     };
-    let mut speeds = config_speeds.to_vec();
+    let mut speeds = state.config.speeds_kmh.clone();
     speeds.extend(sections.iter().map(|s| s.line_speed_kmh));
     speeds.retain(|v| v.is_finite() && (5.0..=500.0).contains(v));
     speeds.sort_by(f64::total_cmp);
     speeds.dedup();
-    let (gamma, source) = match net.forecast_gamma() {
-        Some(g) => (g, GammaSource::NetworkPooledFit),
-        None => (PAPER_GAMMA, GammaSource::PaperDefault),
-    };
     let dispersion = match sum.sd {
         Some(sd) if sd > 0.0 => Dispersion::Sd(sd),
         _ => Dispersion::Table2Cov,
     };
-    let input = ForecastInput {
+    let req = ForecastRequest {
         mean_inclination_mrad: sum.mean,
         dispersion,
         speeds_kmh: speeds,
         threshold_kn: crate::stats::STATIC_WHEEL_LOAD_KN,
         welds: u64::try_from(welds).ok().filter(|w| *w > 0),
-        gamma,
-        gamma_source: source,
-        density_points: 121,
+        gamma: None,
+        scope: ForecastScope::Network,
+        bootstrap_resamples: DEFAULT_BOOTSTRAP_RESAMPLES,
+        seed: DEFAULT_BOOTSTRAP_SEED,
     };
-    match forecast(&input) {
-        Ok(f) => ForecastView::Ready {
+    Ok(match crate::app::statistics::forecast(state, req).await {
+        Ok(answer) => ForecastView::Ready {
             mean: sum.mean,
             sd: sum.sd,
             n: sum.n,
-            forecast: Box::new(f),
+            answer: Box::new(answer),
         },
-        Err(e) => ForecastView::Failed(e.to_string()),
-    }
+        Err(AppError::Unprocessable(detail, _)) => ForecastView::Failed(detail),
+        Err(e) => return Err(e.into()),
+    })
 }
 
 /// Renders the overview from its data (no I/O here).
@@ -380,8 +380,17 @@ fn worst_table(worst: &[WorstWeld], with_section: bool) -> Markup {
     }
 }
 
+/// γ with its interval, `0.163 (0.160–0.167)`.
+fn gamma_with_interval(g: Option<f64>, lo: Option<f64>, hi: Option<f64>) -> String {
+    match (g, lo, hi) {
+        (Some(g), Some(lo), Some(hi)) => format!("{g:.3} ({lo:.3}–{hi:.3})"),
+        (Some(g), _, _) => format!("{g:.3}"),
+        _ => "–".into(),
+    }
+}
+
 fn forecast_block(view: &ForecastView, net: &PopulationStatistics) -> Markup {
-    let (mean, sd, n, f) = match view {
+    let (mean, sd, n, a) = match view {
         ForecastView::NoWelds => {
             return html! {
                 p class="muted" {
@@ -395,11 +404,13 @@ fn forecast_block(view: &ForecastView, net: &PopulationStatistics) -> Markup {
             mean,
             sd,
             n,
-            forecast,
-        } => (*mean, *sd, *n, forecast.as_ref()),
+            answer,
+        } => (*mean, *sd, *n, answer.as_ref()),
     };
+    let f = &a.forecast;
     let src = match f.gamma_source {
         GammaSource::NetworkPooledFit => "the network's own pooled fit",
+        GammaSource::PopulationPooledFit => "the population's own pooled fit",
         GammaSource::PaperDefault => "the paper's 0.19 (fewer than 30 computed welds)",
         GammaSource::Request => "the request",
     };
@@ -410,53 +421,133 @@ fn forecast_block(view: &ForecastView, net: &PopulationStatistics) -> Markup {
         .iter()
         .map(|p| (p.speed_kmh, p.mean_kn))
         .collect();
+    let boot = f.gamma_bootstrap.as_ref();
+    let scatter = f.speeds.iter().any(|s| s.force_with_scatter.is_some());
+    let boot_label = match boot {
+        Some(b) => format!(
+            "bootstrap 95 % interval over welds, {} resamples, seed {}",
+            b.resamples, b.seed
+        ),
+        None => "bootstrap 95 % interval over welds: none".into(),
+    };
     html! {
         p class="lead" {
             (format!(
                 "From only the mean ({mean:.2} mrad) and standard deviation ({} mrad) of the max \
-                 inclination of {n} welds: F = γ·V·θ with γ = {:.3} kN per (m/s·mrad) from {src}; \
-                 the force is lognormal with the inclination's σ. Threshold: the static wheel load \
-                 {:.1} kN (contact loss).",
+                 inclination of {n} welds, with γ = {:.3} kN per (m/s·mrad) from {src}. \
+                 Threshold: the static wheel load Q = {:.1} kN (contact loss).",
                 num(sd, 2),
                 f.gamma_kn_per_mps_mrad,
                 f.threshold_kn
             ))
         }
+        p id="forecast-methods" {
+            "Which is which: "
+            strong { "paper Section 8 algebra" }
+            " — F = γ·V·θ exactly, so the force is lognormal with the inclination's σ; it \
+             leaves out how welds of one inclination scatter about the line and understates the \
+             spread. "
+            strong { "With the welds' scatter about the regression" }
+            @if scatter {
+                (format!(
+                    " — the mean and spread of the log residuals of this network's {} computed \
+                     welds about its pooled line added at each speed (what the table shows \
+                     first). ",
+                    a.population.welds_with_results
+                ))
+            } @else {
+                " — not available: the network needs at least 30 computed welds. "
+            }
+            strong { (boot_label) }
+            " — of P(F > Q) with scatter, and of γ."
+        }
         div class="scroll" {
-            table {
+            table id="forecast-table" {
                 thead {
+                    tr {
+                        th {}
+                        th colspan="6" { "With the welds' scatter about the regression" }
+                        th colspan="2" { "Paper Section 8 algebra" }
+                        th {}
+                    }
                     tr {
                         th { "Speed (km/h)" }
                         th { "Mean F (kN)" }
                         th { "SD (kN)" }
-                        th { "Median (kN)" }
                         th { "P95 (kN)" }
-                        th { "P99 (kN)" }
                         th { "P(F > Q)" }
-                        th { "Expected welds above Q" }
+                        th title=(boot_label) { "P(F > Q), 95 % (bootstrap)" }
+                        th { "Welds above Q" }
+                        th { "Mean F (kN)" }
+                        th { "SD (kN)" }
                         th { "Observed mean F (kN)" }
                     }
                 }
                 tbody {
                     @for s in &f.speeds {
                         @let fit = &s.force.fit;
+                        @let w = s.force_with_scatter.as_ref();
+                        @let wf = w.map(|w| &w.force.fit);
+                        @let ci = s.bootstrap.as_ref().map(|b| {
+                            (b.probability_above_threshold_ci95_low, b.probability_above_threshold_ci95_high)
+                        });
                         @let obs = observed
                             .iter()
                             .find(|(v, _)| (v - s.speed_kmh).abs() < 1e-9)
                             .map(|o| o.1);
-                        tr {
+                        tr data-speed=(num(Some(s.speed_kmh), 0)) {
                             td { (num(Some(s.speed_kmh), 0)) }
+                            td { (num(wf.map(|f| f.mean()), 1)) }
+                            td { (num(wf.map(|f| f.sd()), 1)) }
+                            td { (num(wf.and_then(|f| f.quantile(0.95)), 1)) }
+                            td { (w.map_or("–".into(), |w| format_prob(w.probability_above_threshold))) }
+                            td {
+                                (match ci {
+                                    Some((lo, hi)) => format!("{}–{}", format_prob(lo), format_prob(hi)),
+                                    None => "–".into(),
+                                })
+                            }
+                            td { (num(w.and_then(|w| w.expected_welds_above_threshold), 1)) }
                             td { (num(Some(fit.mean()), 1)) }
                             td { (num(Some(fit.sd()), 1)) }
-                            td { (num(Some(fit.median()), 1)) }
-                            td { (num(fit.quantile(0.95), 1)) }
-                            td { (num(fit.quantile(0.99), 1)) }
-                            td { (format_prob(s.probability_above_threshold)) }
-                            td { (num(s.expected_welds_above_threshold, 1)) }
                             td { (num(obs, 1)) }
                         }
                     }
                 }
+            }
+        }
+        @if let Some(b) = boot {
+            p id="forecast-gamma" {
+                (format!(
+                    "γ of the network: {} kN per (m/s·mrad), {}.",
+                    gamma_with_interval(
+                        Some(b.gamma_kn_per_mps_mrad),
+                        b.gamma_ci95_low_kn_per_mps_mrad,
+                        b.gamma_ci95_high_kn_per_mps_mrad
+                    ),
+                    boot_label
+                ))
+            }
+        }
+        @if !a.gamma_by_rail_profile.is_empty() {
+            p id="gamma-by-rail" {
+                "γ per rail profile (kN per m/s·mrad, " (boot_label) "): "
+                @for (i, g) in a.gamma_by_rail_profile.iter().enumerate() {
+                    @if i > 0 { " · " }
+                    span data-rail=(g.rail_profile) {
+                        (format!(
+                            "{} {} ({} welds)",
+                            g.rail_profile,
+                            gamma_with_interval(
+                                g.gamma_kn_per_mps_mrad,
+                                g.gamma_ci95_low_kn_per_mps_mrad,
+                                g.gamma_ci95_high_kn_per_mps_mrad
+                            ),
+                            g.welds_with_results
+                        ))
+                    }
+                }
+                "."
             }
         }
         div class="charts" {
@@ -478,6 +569,19 @@ fn forecast_mean_chart(f: &Forecast, observed: Vec<(f64, f64)>) -> Markup {
         .iter()
         .filter_map(|s| s.force.fit.quantile(0.95).map(|q| (s.speed_kmh, q)))
         .collect();
+    let scatter_mean: Vec<(f64, f64)> = f
+        .speeds
+        .iter()
+        .filter_map(|s| Some((s.speed_kmh, s.force_with_scatter.as_ref()?.force.fit.mean())))
+        .collect();
+    let scatter_p95: Vec<(f64, f64)> = f
+        .speeds
+        .iter()
+        .filter_map(|s| {
+            let q = s.force_with_scatter.as_ref()?.force.fit.quantile(0.95)?;
+            Some((s.speed_kmh, q))
+        })
+        .collect();
     let chart = Chart::new(
         "Mean max dynamic force against speed (Fig. 18)",
         "train speed (km/h)",
@@ -485,17 +589,31 @@ fn forecast_mean_chart(f: &Forecast, observed: Vec<(f64, f64)>) -> Markup {
     )
     .id("forecast-mean")
     .series(Series {
-        name: "forecast mean".into(),
+        name: "paper algebra mean".into(),
         colour: colour(0).into(),
         mark: Mark::Line,
         points: mean_line,
         links: vec![],
     })
     .series(Series {
-        name: "forecast 95 % quantile".into(),
+        name: "paper algebra 95 % quantile".into(),
         colour: colour(0).into(),
         mark: Mark::Dashed,
         points: p95_line,
+        links: vec![],
+    })
+    .series(Series {
+        name: "with scatter mean".into(),
+        colour: colour(2).into(),
+        mark: Mark::Line,
+        points: scatter_mean,
+        links: vec![],
+    })
+    .series(Series {
+        name: "with scatter 95 % quantile".into(),
+        colour: colour(2).into(),
+        mark: Mark::Dashed,
+        points: scatter_p95,
         links: vec![],
     })
     .series(Series {
@@ -509,7 +627,8 @@ fn forecast_mean_chart(f: &Forecast, observed: Vec<(f64, f64)>) -> Markup {
     .x_range(0.0, 350.0);
     figure(
         chart.render(),
-        "Lines: the forecast from the inclination's mean and spread; points: the computed welds.",
+        "Lines: the forecast from the inclination's mean and spread, by the paper's Section 8 \
+         algebra and with the welds' scatter about the regression; points: the computed welds.",
     )
 }
 
@@ -529,7 +648,7 @@ fn forecast_density_chart(f: &Forecast) -> Markup {
     }
     figure(
         dens.render(),
-        "Lognormal densities of the forecast force per speed.",
+        "Lognormal densities of the forecast force per speed (paper Section 8 algebra).",
     )
 }
 
@@ -543,13 +662,17 @@ pub(super) fn nonlinear_text(line_speed: usize, any_speed: usize) -> String {
     }
 }
 
+/// A probability to three significant digits (as a percentage from 0.01 %), so that a narrow
+/// bootstrap interval of a large network still shows its two ends apart.
 fn format_prob(p: f64) -> String {
     if p <= 0.0 {
         "0".into()
     } else if p < 1e-4 {
-        format!("{p:.1e}")
+        format!("{p:.2e}")
     } else {
-        format!("{:.2} %", 100.0 * p)
+        let pc = 100.0 * p;
+        let digits = (2 - pc.log10().floor() as i64).clamp(0, 4) as usize;
+        format!("{pc:.digits$} %")
     }
 }
 
@@ -567,7 +690,10 @@ mod tests {
     fn probabilities_format() {
         assert_eq!(format_prob(0.0), "0");
         assert_eq!(format_prob(0.0123), "1.23 %");
-        assert_eq!(format_prob(2e-6), "2.0e-6");
+        assert_eq!(format_prob(0.000998), "0.0998 %");
+        assert_eq!(format_prob(0.5444), "54.4 %");
+        assert_eq!(format_prob(1.0), "100 %");
+        assert_eq!(format_prob(2e-6), "2.00e-6");
     }
 
     #[test]
