@@ -7,6 +7,7 @@ use crate::model::CacheUsage;
 use crate::store::population::PopulationFilter;
 use quick_cache::sync::Cache;
 use quick_cache::Weighter;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 /// Default byte bound of the cached statistics answers; the service sets it from
@@ -32,7 +33,54 @@ impl Weighter<PopulationFilter, CachedAnswer> for AnswerWeighter {
 /// The statistics cache of one [`super::AppState`], used alike by the API and the dashboard.
 pub struct StatisticsCache {
     answers: Cache<PopulationFilter, CachedAnswer, AnswerWeighter>,
+    /// What the answers' forecast uncertainties (bootstrap replicates, filled after an answer
+    /// is cached and so outside its weight) may hold together.
+    uncertainty: Arc<ByteBudget>,
     capacity_bytes: u64,
+}
+
+/// Share of the statistics bound the forecast uncertainties may use (the answers get the rest).
+const UNCERTAINTY_SHARE: u64 = 4;
+
+/// A shared bound on bytes that are kept outside a cache's own weights: a holder reserves
+/// before keeping and releases when it drops what it kept.
+#[derive(Debug)]
+pub struct ByteBudget {
+    used: AtomicU64,
+    capacity: u64,
+}
+
+impl ByteBudget {
+    /// A budget of `capacity` bytes.
+    pub fn new(capacity: u64) -> Self {
+        Self {
+            used: AtomicU64::new(0),
+            capacity,
+        }
+    }
+
+    /// Reserves `bytes` if they fit; false (nothing reserved) if not.
+    pub fn try_reserve(&self, bytes: u64) -> bool {
+        self.used
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |u| {
+                u.checked_add(bytes).filter(|n| *n <= self.capacity)
+            })
+            .is_ok()
+    }
+
+    /// Gives back `bytes` reserved before.
+    pub fn release(&self, bytes: u64) {
+        let _ = self
+            .used
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |u| {
+                Some(u.saturating_sub(bytes))
+            });
+    }
+
+    /// Bytes reserved now.
+    pub fn used(&self) -> u64 {
+        self.used.load(Ordering::Acquire)
+    }
 }
 
 impl std::fmt::Debug for StatisticsCache {
@@ -46,9 +94,11 @@ impl std::fmt::Debug for StatisticsCache {
 impl StatisticsCache {
     /// A cache bounded to `capacity_bytes` of answers (CLOCK-Pro eviction).
     pub fn new(capacity_bytes: u64) -> Self {
+        let uncertainty = capacity_bytes / UNCERTAINTY_SHARE;
         Self {
-            // 32 estimated entries: one shard, so one answer may use (almost) the whole bound.
-            answers: Cache::with_weighter(32, capacity_bytes, AnswerWeighter),
+            // 32 estimated entries: one shard, so one answer may use (almost) its whole share.
+            answers: Cache::with_weighter(32, capacity_bytes - uncertainty, AnswerWeighter),
+            uncertainty: Arc::new(ByteBudget::new(uncertainty)),
             capacity_bytes,
         }
     }
@@ -65,6 +115,11 @@ impl StatisticsCache {
         self.answers.insert(filter, (fp, answer));
     }
 
+    /// The budget the answers' forecast uncertainties share.
+    pub fn uncertainty_budget(&self) -> Arc<ByteBudget> {
+        Arc::clone(&self.uncertainty)
+    }
+
     /// Empties the cache (benchmarks measure the uncached path with it).
     pub fn clear(&self) {
         self.answers.clear();
@@ -74,7 +129,7 @@ impl StatisticsCache {
     pub fn usage(&self) -> CacheUsage {
         CacheUsage {
             entries: self.answers.len() as u64,
-            bytes: self.answers.weight(),
+            bytes: self.answers.weight() + self.uncertainty.used(),
             capacity_bytes: self.capacity_bytes,
         }
     }
@@ -123,7 +178,21 @@ mod tests {
             c.keep_answer(g, "fp".into(), answer(500));
         }
         assert!(c.usage().bytes <= 8192, "{:?}", c.usage());
+        assert!(c.answers.weight() <= 8192 - 8192 / UNCERTAINTY_SHARE);
         c.clear();
         assert_eq!(c.usage().entries, 0);
+    }
+
+    #[test]
+    fn the_budget_reserves_only_what_fits_and_takes_back_what_is_released() {
+        let b = ByteBudget::new(100);
+        assert!(b.try_reserve(60));
+        assert!(!b.try_reserve(41), "over the bound: nothing reserved");
+        assert_eq!(b.used(), 60);
+        assert!(b.try_reserve(40));
+        b.release(60);
+        assert_eq!(b.used(), 40);
+        b.release(1000);
+        assert_eq!(b.used(), 0, "never below zero");
     }
 }

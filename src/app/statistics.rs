@@ -5,6 +5,7 @@
 //! per population and data version (fingerprint), so an API answer and a page always show
 //! the same numbers.
 
+use super::caches::ByteBudget;
 use super::{AppError, AppState};
 use crate::stats::forecast::{
     forecast as forecast_of, Dispersion, Forecast, ForecastInput, GammaSource,
@@ -129,18 +130,76 @@ const UNCERTAINTY_ENTRIES: usize = 4;
 
 /// The scatter and bootstrap replicates of one answer's population per (resamples, seed).
 /// They depend only on the population (the answer's data version) and on those two, never
-/// on a request's inclination moments, so they live and expire with the answer.
+/// on a request's inclination moments, so they live and expire with the answer. Filled
+/// after the answer is cached, they are bounded apart from its weight: each kept entry
+/// reserves its bytes in the statistics cache's [`ByteBudget`] and gives them back when
+/// dropped (an entry that does not fit is computed and answered, not kept).
 #[derive(Default)]
-pub struct UncertaintyCache(Mutex<Vec<UncertaintyEntry>>);
+pub struct UncertaintyCache {
+    entries: Mutex<Vec<UncertaintyEntry>>,
+    budget: Option<Arc<ByteBudget>>,
+}
 
-/// One kept (resamples, seed) and its uncertainty (`None`: the population has none).
-type UncertaintyEntry = ((usize, u64), Option<Arc<PopulationUncertainty>>);
+/// One kept (resamples, seed), its uncertainty (`None`: the population has none) and the
+/// bytes it reserved.
+type UncertaintyEntry = ((usize, u64), Option<Arc<PopulationUncertainty>>, u64);
+
+impl UncertaintyCache {
+    /// An empty cache whose entries reserve their bytes in `budget`.
+    pub fn with_budget(budget: Arc<ByteBudget>) -> Self {
+        Self {
+            entries: Mutex::default(),
+            budget: Some(budget),
+        }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Vec<UncertaintyEntry>> {
+        match self.entries.lock() {
+            Ok(g) => g,
+            Err(poisoned) => poisoned.into_inner(),
+        }
+    }
+
+    fn find(&self, key: (usize, u64)) -> Option<Option<Arc<PopulationUncertainty>>> {
+        self.lock()
+            .iter()
+            .find(|(k, _, _)| *k == key)
+            .map(|(_, u, _)| u.clone())
+    }
+
+    /// Keeps `u` under `key` if the budget has room (the oldest of
+    /// [`UNCERTAINTY_ENTRIES`] entries goes first).
+    fn keep(&self, key: (usize, u64), u: &Option<Arc<PopulationUncertainty>>) {
+        let bytes = (u.as_ref().map_or(0, |u| u.bytes()) + 64) as u64;
+        let mut kept = self.lock();
+        if kept.iter().any(|(k, _, _)| *k == key) {
+            return;
+        }
+        if kept.len() >= UNCERTAINTY_ENTRIES {
+            let (_, _, old) = kept.remove(0);
+            if let Some(b) = &self.budget {
+                b.release(old);
+            }
+        }
+        if self.budget.as_ref().is_none_or(|b| b.try_reserve(bytes)) {
+            kept.push((key, u.clone(), bytes));
+        }
+    }
+}
+
+impl Drop for UncertaintyCache {
+    fn drop(&mut self) {
+        if let Some(b) = &self.budget {
+            let held: u64 = self.lock().iter().map(|(_, _, n)| *n).sum();
+            b.release(held);
+        }
+    }
+}
 
 impl std::fmt::Debug for UncertaintyCache {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let n = self.0.lock().map_or(0, |v| v.len());
         f.debug_struct("UncertaintyCache")
-            .field("entries", &n)
+            .field("entries", &self.lock().len())
             .finish()
     }
 }
@@ -167,25 +226,15 @@ impl StatisticsAnswer {
         let gamma = self.forecast_gamma()?;
         // Without resamples the seed plays no part: one entry serves every seed.
         let key = (resamples, if resamples == 0 { 0 } else { seed });
-        let lock = || match self.uncertainty.0.lock() {
-            Ok(g) => g,
-            Err(poisoned) => poisoned.into_inner(),
-        };
-        if let Some((_, u)) = lock().iter().find(|(k, _)| *k == key) {
-            return u.clone();
+        if let Some(u) = self.uncertainty.find(key) {
+            return u;
         }
         // Computed outside the lock: a concurrent request for another seed need not wait.
         let u = self
             .regression_data()
             .uncertainty(gamma, resamples, seed)
             .map(Arc::new);
-        let mut kept = lock();
-        if !kept.iter().any(|(k, _)| *k == key) {
-            if kept.len() >= UNCERTAINTY_ENTRIES {
-                kept.remove(0);
-            }
-            kept.push((key, u.clone()));
-        }
+        self.uncertainty.keep(key, &u);
         u
     }
 
@@ -286,7 +335,7 @@ pub async fn compute(
         response,
         body,
         samples,
-        uncertainty: UncertaintyCache::default(),
+        uncertainty: UncertaintyCache::with_budget(state.statistics_cache.uncertainty_budget()),
     })
 }
 
@@ -528,4 +577,28 @@ pub async fn forecast(state: &AppState, req: ForecastRequest) -> Result<Forecast
         population,
         gamma_by_rail_profile,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kept_uncertainties_stay_within_the_budget_and_give_it_back_when_dropped() {
+        let budget = Arc::new(ByteBudget::new(150));
+        let c = UncertaintyCache::with_budget(Arc::clone(&budget));
+        c.keep((200, 1), &None);
+        c.keep((200, 2), &None);
+        assert_eq!(budget.used(), 128);
+        assert!(c.find((200, 1)).is_some() && c.find((200, 2)).is_some());
+        // A third does not fit: answered by the caller, not kept.
+        c.keep((200, 3), &None);
+        assert!(c.find((200, 3)).is_none());
+        assert_eq!(budget.used(), 128);
+        // Keeping the same key twice reserves once.
+        c.keep((200, 1), &None);
+        assert_eq!(budget.used(), 128);
+        drop(c);
+        assert_eq!(budget.used(), 0, "a dropped answer gives its bytes back");
+    }
 }

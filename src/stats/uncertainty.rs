@@ -243,6 +243,18 @@ fn resample_rng(seed: u64, b: usize) -> Pcg64 {
     Pcg64::new(state, b as u128)
 }
 
+impl PopulationUncertainty {
+    /// Bytes held (for the statistics cache's bound): the replicates and the residual table.
+    pub fn bytes(&self) -> usize {
+        let boot = self.bootstrap.as_ref().map_or(0, |b| {
+            8 * (b.speeds_kmh.len() + b.gamma.len() + b.mean.len() + b.variance.len())
+        });
+        std::mem::size_of::<Self>()
+            + self.scatter.speeds.len() * std::mem::size_of::<SpeedResiduals>()
+            + boot
+    }
+}
+
 impl RegressionData {
     /// Collects the forward forces of a population: `thetas_mrad` per weld, and
     /// `forward_kn(weld, s)` its max abs force at `speeds_kmh[s]` passing forward, if any.
