@@ -3,7 +3,7 @@
 //! ramp`) and the dashboard's track-model page both show these rows; the spectrum (Fig. 3) is
 //! [`crate::model::force_spectrum`], already in Hz and N/m.
 
-use super::{AnalysisError, MAX_SPEED_KMH, MIN_SPEED_KMH};
+use super::{check_speed, AnalysisError};
 use crate::model::{Engine, RampPeaks};
 use serde::Serialize;
 
@@ -62,11 +62,8 @@ pub fn ramp_study(
             ),
         )));
     }
-    if let Some(v) = speeds_kmh
-        .iter()
-        .find(|v| !(v.is_finite() && (MIN_SPEED_KMH..=MAX_SPEED_KMH).contains(*v)))
-    {
-        return Err(AnalysisError::Speed(*v));
+    for &v in speeds_kmh {
+        check_speed(v)?;
     }
     let period = engine.resonance_period_s();
     let mut rows = Vec::with_capacity(bases_mm.len() * speeds_kmh.len());
@@ -110,10 +107,7 @@ pub fn ramp_history(
     basis_mm: f64,
     speed_kmh: f64,
 ) -> Result<RampHistory, AnalysisError> {
-    if !(speed_kmh.is_finite() && (MIN_SPEED_KMH..=MAX_SPEED_KMH).contains(&speed_kmh)) {
-        return Err(AnalysisError::Speed(speed_kmh));
-    }
-    let v = speed_kmh / 3.6;
+    let v = check_speed(speed_kmh)?;
     let end = basis_mm * 1e-3 / v + engine.resonance_period_s();
     let step = (end / (MAX_RAMP_HISTORY_POINTS - 1) as f64).max(crate::model::RAMP_STEP_S);
     let h = engine.ramp_history(inclination_mrad * 1e-3, basis_mm * 1e-3, v, end, step)?;

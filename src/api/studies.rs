@@ -10,33 +10,6 @@ use axum::extract::State;
 use axum::Json;
 use serde::Serialize;
 
-/// One spectrum of Fig. 3 (the section's support stiffness × `support_factor`).
-#[derive(Debug, Serialize)]
-pub struct SpectrumAnswer {
-    /// Factor on every support stiffness (1 = the section's own).
-    pub support_factor: f64,
-    /// k_f of this curve, N/m².
-    pub support_stiffness_n_per_m2: f64,
-    /// Frequencies, Hz.
-    pub frequencies_hz: Vec<f64>,
-    /// |F̃/z̃| at each, N/m.
-    pub force_per_irregularity_n_per_m: Vec<f64>,
-    /// Every local maximum, lowest first, Hz.
-    pub peaks_hz: Vec<f64>,
-}
-
-impl From<SpectrumCurve> for SpectrumAnswer {
-    fn from(c: SpectrumCurve) -> Self {
-        Self {
-            support_factor: c.support_factor,
-            support_stiffness_n_per_m2: c.support_stiffness_n_per_m2,
-            frequencies_hz: c.spectrum.frequencies_hz,
-            force_per_irregularity_n_per_m: c.spectrum.force_per_irregularity_n_per_m,
-            peaks_hz: c.spectrum.peaks_hz,
-        }
-    }
-}
-
 /// The answer: parameters, P1/P2 of the 2 mrad ramps and the three spectra.
 #[derive(Debug, Serialize)]
 pub struct TrackModelAnswer {
@@ -59,7 +32,7 @@ pub struct TrackModelAnswer {
     /// P1/P2 of the 25 mm and 400 mm ramps at 20–300 km/h and the line speed.
     pub ramps: Vec<RampRow>,
     /// Fig. 3: the section's support, ×1.5 and ×0.5.
-    pub spectra: Vec<SpectrumAnswer>,
+    pub spectra: Vec<SpectrumCurve>,
 }
 
 impl From<TrackModel> for TrackModelAnswer {
@@ -74,7 +47,7 @@ impl From<TrackModel> for TrackModelAnswer {
             resonance_hz: m.resonance_hz,
             ramp_inclination_mrad: RAMP_INCLINATION_MRAD,
             ramps: m.ramps,
-            spectra: m.spectra.into_iter().map(Into::into).collect(),
+            spectra: m.spectra,
         }
     }
 }

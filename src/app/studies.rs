@@ -31,16 +31,19 @@ pub const MAX_BASIS_ABOVE: i64 = 500;
 /// differences, so equality may come out a few ulps over.
 pub const BASIS_TOLERANCE_MRAD: f64 = 1e-9;
 
-/// One spectrum of Fig. 3: the section's support stiffness scaled by `support_factor`.
-#[derive(Debug, Clone, PartialEq)]
+/// One spectrum of Fig. 3: the section's support stiffness scaled by `support_factor` (as the
+/// API answers it: the factor, k_f and the spectrum's fields).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SpectrumCurve {
     /// Factor on every support stiffness (1 = the section's own support).
     pub support_factor: f64,
     /// The support stiffness k_f of this curve (N/m²; the pad's on a two-layer support).
     pub support_stiffness_n_per_m2: f64,
     /// |F̃/z̃| over frequency with its local maxima.
+    #[serde(flatten)]
     pub spectrum: ForceSpectrum,
     /// |F̃/z̃| (N/m) at the grid point of each peak (the curve's own value there, for marking).
+    #[serde(skip)]
     pub peak_values_n_per_m: Vec<f64>,
 }
 

@@ -332,7 +332,8 @@ pub(super) fn history_csv(
     csv
 }
 
-fn fmt_speed(v: f64) -> String {
+/// A number for a file name or table: without decimals when whole (`140`, `2.5`).
+pub(super) fn fmt_speed(v: f64) -> String {
     if v.fract() == 0.0 {
         format!("{v:.0}")
     } else {

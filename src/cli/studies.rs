@@ -2,10 +2,11 @@
 //! the command line — P1 and P2 of a single ramp against basis length, speed and any one
 //! track or vehicle parameter (Figs. 4–8), and the force spectrum (Fig. 3).
 
+use super::compute::fmt_speed;
 use super::model_args::ModelArgs;
 use super::CliError;
 use crate::analysis::studies::{ramp_history, ramp_study, RampHistory, RampRow};
-use crate::analysis::{MAX_SPEED_KMH, MIN_SPEED_KMH};
+use crate::analysis::AnalysisError;
 use crate::model::{
     force_spectrum, Engine, MAX_RAMP_BASIS_M, MIN_RAMP_BASIS_M, MIN_SPECTRUM_STEP_HZ,
 };
@@ -174,15 +175,6 @@ fn check_ramp_args(args: &RampArgs) -> Result<(), CliError> {
             "--basis-mm: {b} must be within {lo}–{hi} mm"
         )));
     }
-    if let Some(v) = args
-        .speeds_kmh
-        .iter()
-        .find(|v| !(v.is_finite() && (MIN_SPEED_KMH..=MAX_SPEED_KMH).contains(*v)))
-    {
-        return Err(CliError::Usage(format!(
-            "--speeds-kmh: {v} must be within {MIN_SPEED_KMH}–{MAX_SPEED_KMH} km/h"
-        )));
-    }
     Ok(())
 }
 
@@ -202,11 +194,11 @@ pub fn run_ramp(args: RampArgs) -> Result<(), CliError> {
             &args.basis_mm,
             &args.speeds_kmh,
         )
-        .map_err(|e| CliError::Usage(e.to_string()))?;
+        .map_err(study_error)?;
         for p in peaks {
             if let Some(dir) = &args.history {
                 let h = ramp_history(&case.engine, args.inclination_mrad, p.basis_mm, p.speed_kmh)
-                    .map_err(|e| CliError::Usage(e.to_string()))?;
+                    .map_err(study_error)?;
                 let name = history_name(&args, case.value.as_deref(), &p);
                 write_history(&dir.join(name), &h)?;
             }
@@ -243,6 +235,14 @@ pub fn run_ramp(args: RampArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// A study's error as a usage error; a bad speed names its flag.
+fn study_error(e: AnalysisError) -> CliError {
+    match e {
+        AnalysisError::Speed(_) => CliError::Usage(format!("--speeds-kmh: {e}")),
+        e => CliError::Usage(e.to_string()),
+    }
+}
+
 /// `ramp_<basis>mm_<speed>kmh[_<name>-<value>].csv`.
 fn history_name(args: &RampArgs, value: Option<&str>, p: &RampRow) -> String {
     let vary = match (&args.vary, value) {
@@ -251,17 +251,9 @@ fn history_name(args: &RampArgs, value: Option<&str>, p: &RampRow) -> String {
     };
     format!(
         "ramp_{}mm_{}kmh{vary}.csv",
-        number(p.basis_mm),
-        number(p.speed_kmh)
+        fmt_speed(p.basis_mm),
+        fmt_speed(p.speed_kmh)
     )
-}
-
-fn number(v: f64) -> String {
-    if v.fract() == 0.0 {
-        format!("{v:.0}")
-    } else {
-        format!("{v}")
-    }
 }
 
 fn write_history(path: &Path, h: &RampHistory) -> Result<(), CliError> {
@@ -279,7 +271,7 @@ fn write_history(path: &Path, h: &RampHistory) -> Result<(), CliError> {
 fn ramp_table(args: &RampArgs, rows: &[Row]) -> String {
     let mut s = format!(
         "ramp of {} mrad; P1 = first maximum after the ramp starts, P2 = broad maximum while it rises (— : does not develop)\n",
-        number(args.inclination_mrad)
+        fmt_speed(args.inclination_mrad)
     );
     let vary = args.vary.as_ref().map(|v| v.name.as_str());
     if let Some(n) = vary {
@@ -297,8 +289,8 @@ fn ramp_table(args: &RampArgs, rows: &[Row]) -> String {
         let opt = |x: Option<f64>, d: usize| x.map_or("—".to_string(), |v| format!("{v:.d$}"));
         s.push_str(&format!(
             "{:>9} {:>9} {:>9.2} {:>7.3} {:>9} {:>7} {:>9.2} {:>9.2}\n",
-            number(p.basis_mm),
-            number(p.speed_kmh),
+            fmt_speed(p.basis_mm),
+            fmt_speed(p.speed_kmh),
             p.p1_kn,
             p.p1_time_ms,
             opt(p.p2_kn, 2),

@@ -941,6 +941,21 @@ pub fn pulse_force_spectrum(
         .collect())
 }
 
+/// The maximum of `f` bracketed in [a, b] (one peak inside), by `iterations` golden-section
+/// steps.
+pub(crate) fn golden_max(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, iterations: usize) -> f64 {
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    for _ in 0..iterations {
+        let (c, d) = (b - g * (b - a), a + g * (b - a));
+        if f(c) > f(d) {
+            b = d;
+        } else {
+            a = c;
+        }
+    }
+    0.5 * (a + b)
+}
+
 /// Frequency (Hz) of the low-frequency peak of the unit-pulse spectrum (Fig. 3): the
 /// wheel-on-track (P2) resonance. Undamped on the paper's support it is a pole below the rail's
 /// cut-off, found by bisection; on a damped or two-layer support it is the maximum of |F̃|,
@@ -964,17 +979,7 @@ pub fn low_frequency_peak_hz(params: &ModelParams) -> Result<f64, ModelError> {
                     "no low-frequency resonance below 1 kHz for these parameters".into(),
                 )
             })?;
-        let (mut a, mut b) = (at(i - 1), at(i + 1));
-        let g = 0.5 * (5f64.sqrt() - 1.0);
-        for _ in 0..100 {
-            let (c, d) = (b - g * (b - a), a + g * (b - a));
-            if mag(c) > mag(d) {
-                b = d;
-            } else {
-                a = c;
-            }
-        }
-        return Ok(0.5 * (a + b));
+        return Ok(golden_max(mag, at(i - 1), at(i + 1), 100));
     }
     // Below the cut-off sqrt(k_f/ρA) the denominator of Eq. 20 is real: find its sign change
     // above the wheel antiresonance sqrt(k_1/m_w).

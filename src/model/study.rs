@@ -6,7 +6,9 @@
 //! t_r = Δx/V, so Eq. 34 gives F(t) = V·θ·(g(t) − g(t − t_r)) from the unit-ramp response g
 //! directly, for any basis length (no sample spacing, no smoothing).
 
-use super::engine::{low_frequency_peak_hz, pulse_force_spectrum, Engine, ModelError, TimeHistory};
+use super::engine::{
+    golden_max, low_frequency_peak_hz, pulse_force_spectrum, Engine, ModelError, TimeHistory,
+};
 use super::params::ModelParams;
 
 /// Shortest basis of a ramp study (m): below the contact patch (~10 mm) P1 has not developed.
@@ -213,18 +215,8 @@ pub fn force_spectrum(
     let mut peaks = Vec::new();
     for i in 1..n - 1 {
         if mag[i] > mag[i - 1] && mag[i] >= mag[i + 1] {
-            // Golden-section search between the neighbours (the maximum is bracketed there).
-            let (mut a, mut b) = (freqs[i - 1], freqs[i + 1]);
-            let g = 0.5 * (5f64.sqrt() - 1.0);
-            for _ in 0..80 {
-                let (c, d) = (b - g * (b - a), a + g * (b - a));
-                if one(c) > one(d) {
-                    b = d;
-                } else {
-                    a = c;
-                }
-            }
-            peaks.push(0.5 * (a + b));
+            // The maximum is bracketed by the grid neighbours.
+            peaks.push(golden_max(one, freqs[i - 1], freqs[i + 1], 80));
         }
     }
     Ok(ForceSpectrum {

@@ -346,12 +346,7 @@ pub fn forecast(input: &ForecastInput) -> Result<Forecast, ForecastError> {
             mu: inclination.mu + (g * v).ln(),
             sigma: inclination.sigma,
         };
-        let p = fit
-            .distribution()
-            .map(|d| d.sf(t))
-            .and_then(finite)
-            .unwrap_or(0.0)
-            .clamp(0.0, 1.0);
+        let p = exceedance(fit.mu, fit.sigma, t);
         let (force_with_scatter, bootstrap) = match &input.uncertainty {
             Some(u) => with_scatter(input, u, &inclination, v_kmh),
             None => (None, None),

@@ -450,6 +450,20 @@ fn export_href(d: &SectionData, ext: &str) -> String {
 }
 
 /// The value of `key` in the list's query.
+/// A labelled any / with / without select for the boolean filter `name`, `current` chosen.
+fn with_without(label: &str, name: &str, current: &str) -> Markup {
+    html! {
+        label {
+            (label)
+            select name=(name) {
+                option value="" selected[current.is_empty()] { "any" }
+                option value="true" selected[current == "true"] { "with" }
+                option value="false" selected[current == "false"] { "without" }
+            }
+        }
+    }
+}
+
 fn list_value<'a>(d: &'a SectionData, key: &str) -> Option<&'a str> {
     d.list_pairs
         .iter()
@@ -552,22 +566,8 @@ fn filter_form(d: &SectionData) -> Markup {
                 input type="number" name="force_gt_kn" step="any" size="6"
                     value=[list_value(d, "force_gt_kn")];
             }
-            label {
-                "Contact loss"
-                select name="contact_loss" {
-                    option value="" selected[tri("contact_loss").is_empty()] { "any" }
-                    option value="true" selected[tri("contact_loss") == "true"] { "with" }
-                    option value="false" selected[tri("contact_loss") == "false"] { "without" }
-                }
-            }
-            label {
-                "Data-quality warnings"
-                select name="warnings" {
-                    option value="" selected[tri("warnings").is_empty()] { "any" }
-                    option value="true" selected[tri("warnings") == "true"] { "with" }
-                    option value="false" selected[tri("warnings") == "false"] { "without" }
-                }
-            }
+            (with_without("Contact loss", "contact_loss", tri("contact_loss")))
+            (with_without("Data-quality warnings", "warnings", tri("warnings")))
             label {
                 "Trend crosses"
                 select name="reaching_level" {
