@@ -28,7 +28,7 @@ fn old_sql(col: &str, desc: bool) -> String {
     common::old_maintenance_list_sql(col, desc)
 }
 
-async fn old_list(pool: &sqlx::SqlitePool, q: &WeldQuery, col: &str) -> Vec<WeldRow> {
+async fn old_list(pool: &weldforce::store::Db, q: &WeldQuery, col: &str) -> Vec<WeldRow> {
     sqlx::query_as(&old_sql(col, q.sort.1))
         .bind(&q.section_id)
         .bind(q.speed_kmh)
@@ -37,7 +37,7 @@ async fn old_list(pool: &sqlx::SqlitePool, q: &WeldQuery, col: &str) -> Vec<Weld
         .bind(q.contact_loss)
         .bind(q.limit)
         .bind(q.offset)
-        .fetch_all(pool)
+        .fetch_all(pool.sqlite().expect("the reference query is SQLite's"))
         .await
         .expect("old query")
 }

@@ -10,7 +10,12 @@
 //!
 //! `cargo bench --bench service -- [--n 100000] [--batch 1000] [--connections 2]
 //!  [--e2e-connections 1] [--phase both|ingest|e2e] [--server PATH] [--track-preset NAME]
-//!  [--contact linear|hertz|auto]`
+//!  [--contact linear|hertz|auto] [--database sqlite|postgres|postgres://USER@HOST:PORT/]`
+//!
+//! `--database` chooses the backend: `sqlite` (default, a file in a temporary directory),
+//! `postgres` (a throwaway PostgreSQL server started from the Debian package, as the tests
+//! do: `weldforce::store::test_postgres`) or the base URL of a PostgreSQL server (each phase
+//! creates a fresh database on it).
 //!
 //! `--server PATH` measures the end-to-end phase against a `weldforce` binary (`PATH serve`
 //! in a child process on a fresh database, token from `PATH token create`) instead of the
@@ -23,7 +28,6 @@
 mod common;
 
 use serde_json::json;
-use sqlx::SqlitePool;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -31,6 +35,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use weldforce::api::{self, AppState};
 use weldforce::store::tokens::Scope;
+use weldforce::store::{Database, Db};
 
 struct Args {
     n: usize,
@@ -43,6 +48,8 @@ struct Args {
     track_preset: String,
     /// Contact law of the bench section (`--contact`; default: the service's, `auto`).
     contact: Option<String>,
+    /// `sqlite`, `postgres` or a PostgreSQL server's base URL (`--database`).
+    database: String,
 }
 
 fn args() -> Args {
@@ -55,6 +62,7 @@ fn args() -> Args {
         server: None,
         track_preset: "paper".into(),
         contact: None,
+        database: "sqlite".into(),
     };
     let v: Vec<String> = std::env::args().collect();
     let mut i = 1;
@@ -69,6 +77,7 @@ fn args() -> Args {
             "--server" => a.server = Some(PathBuf::from(&next)),
             "--track-preset" => a.track_preset = next.clone(),
             "--contact" => a.contact = Some(next.clone()),
+            "--database" => a.database = next.clone(),
             _ => {
                 i += 1;
                 continue;
@@ -132,13 +141,31 @@ async fn create_section(addr: SocketAddr, auth: &str, preset: &str, contact: Opt
     assert_eq!(r.status, 201, "{}", String::from_utf8_lossy(&r.body));
 }
 
+/// A fresh database of the chosen backend: the SQLite file `name` in `dir`, or a new
+/// PostgreSQL database.
+async fn fresh_database(backend: &str, dir: &Path, name: &str) -> Database {
+    match backend {
+        "sqlite" => Database::Sqlite(dir.join(name)),
+        "postgres" => weldforce::store::test_postgres::fresh_database()
+            .await
+            .expect("a throwaway PostgreSQL server"),
+        url if url.starts_with("postgres://") || url.starts_with("postgresql://") => {
+            // Read once, at the first fresh database.
+            std::env::set_var("WELDFORCE_TEST_POSTGRES_URL", url);
+            weldforce::store::test_postgres::fresh_database()
+                .await
+                .expect("a database on the given PostgreSQL server")
+        }
+        other => panic!("--database {other}: expected sqlite, postgres or a postgres:// URL"),
+    }
+}
+
 async fn start(
-    dir: &Path,
-    name: &str,
+    database: Database,
     preset: &str,
     contact: Option<&str>,
 ) -> (AppState, SocketAddr, String) {
-    let state = api::test_state_with(&dir.join(name), |c| c.workers = cores())
+    let state = api::test_state_with(database, |c| c.workers = cores())
         .await
         .unwrap();
     let admin = api::create_token(&state, Scope::Admin).await.unwrap();
@@ -165,13 +192,13 @@ impl Drop for Child {
 /// address and the `Bearer` header value.
 async fn start_external(
     bin: &Path,
-    db: &Path,
+    db: &Database,
     preset: &str,
     contact: Option<&str>,
 ) -> (Child, SocketAddr, String) {
     let out = std::process::Command::new(bin)
         .args(["token", "create", "--scope", "admin", "--database"])
-        .arg(db)
+        .arg(db.arg())
         .env_remove("WELDFORCE_DATABASE")
         .output()
         .expect("run token create");
@@ -187,7 +214,7 @@ async fn start_external(
         .args(["serve", "--listen", &addr.to_string()])
         .args(["--workers", &cores().to_string()])
         .arg("--database")
-        .arg(db)
+        .arg(db.arg())
         .env("RUST_LOG", "warn")
         .stdout(std::process::Stdio::null())
         .spawn()
@@ -279,22 +306,28 @@ fn latency_json(v: &[f64]) -> serde_json::Value {
     })
 }
 
-async fn count(db: &SqlitePool, sql: &str) -> i64 {
-    let (n,): (i64,) = sqlx::query_as(sql).fetch_one(db).await.unwrap();
+async fn count(db: &Db, sql: &str) -> i64 {
+    let (n,): (i64,) = db.fetch_one_as(sql).await.unwrap();
     n
 }
 
-/// A reader of a database served by another process.
-async fn reader(path: &Path) -> SqlitePool {
-    sqlx::sqlite::SqlitePoolOptions::new()
-        .max_connections(1)
-        .connect_with(
-            sqlx::sqlite::SqliteConnectOptions::new()
-                .filename(path)
-                .read_only(true),
-        )
-        .await
-        .unwrap()
+/// A reader of a database served by another process (SQLite: read-only, so that it
+/// takes no lock the server could wait on).
+async fn reader(database: &Database) -> Db {
+    let Some(path) = database.sqlite_path() else {
+        return weldforce::store::open(database, 1).await.unwrap();
+    };
+    Db::from(
+        sqlx::sqlite::SqlitePoolOptions::new()
+            .max_connections(1)
+            .connect_with(
+                sqlx::sqlite::SqliteConnectOptions::new()
+                    .filename(path)
+                    .read_only(true),
+            )
+            .await
+            .unwrap(),
+    )
 }
 
 #[tokio::main(flavor = "multi_thread")]
@@ -313,12 +346,12 @@ async fn main() {
         "generate_s": gen_s,
         "track_preset": a.track_preset,
         "contact": a.contact.as_deref().unwrap_or("default"),
+        "database": a.database,
         "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
     });
     if a.server.is_none() && (a.phase == "both" || a.phase == "ingest") {
         let (state, addr, auth) = start(
-            dir.path(),
-            "ingest.db",
+            fresh_database(&a.database, dir.path(), "ingest.db").await,
             &a.track_preset,
             a.contact.as_deref(),
         )
@@ -332,29 +365,29 @@ async fn main() {
             "seconds": secs,
             "measurements_per_s": a.n as f64 / secs,
             "upload_latency_ms": latency_json(&lat),
-            "note": "workers stopped: HTTP + JSON parsing + validation + one SQLite transaction per batch",
+            "note": "workers stopped: HTTP + JSON parsing + validation + one database transaction per batch",
         });
         state.db.close().await;
     }
     if a.phase == "both" || a.phase == "e2e" {
-        let db_path = dir.path().join("e2e.db");
+        let database = fresh_database(&a.database, dir.path(), "e2e.db").await;
         // In process: the state, its workers and the server; or a child process.
         let (inproc, child, addr, auth) = match &a.server {
             None => {
                 let (state, addr, auth) =
-                    start(dir.path(), "e2e.db", &a.track_preset, a.contact.as_deref()).await;
+                    start(database.clone(), &a.track_preset, a.contact.as_deref()).await;
                 let workers = weldforce::jobs::start_workers(&state);
                 (Some((state, workers)), None, addr, auth)
             }
             Some(bin) => {
                 let (child, addr, auth) =
-                    start_external(bin, &db_path, &a.track_preset, a.contact.as_deref()).await;
+                    start_external(bin, &database, &a.track_preset, a.contact.as_deref()).await;
                 (None, Some(child), addr, auth)
             }
         };
         let db = match &inproc {
             Some((state, _)) => state.db.clone(),
-            None => reader(&db_path).await,
+            None => reader(&database).await,
         };
         let t0 = Instant::now();
         let (upload_s, lat) = upload_all(addr, &auth, bodies.clone(), a.e2e_connections).await;

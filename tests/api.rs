@@ -53,7 +53,7 @@ impl App {
     }
 
     async fn count(&self, sql: &str) -> i64 {
-        let (n,): (i64,) = sqlx::query_as(sql).fetch_one(&self.state.db).await.unwrap();
+        let (n,): (i64,) = self.state.db.fetch_one_as(sql).await.unwrap();
         n
     }
 }
@@ -281,7 +281,8 @@ async fn tokens_scopes_cookie_and_public_read() {
     assert_eq!(r.json()["items"].as_array().unwrap().len(), 4);
     let stored = app
         .count(&format!(
-            "SELECT COUNT(*) FROM tokens WHERE token_sha256 = CAST('{token}' AS BLOB)"
+            "SELECT COUNT(*) FROM tokens WHERE token_sha256 = CAST('{token}' AS {blob})",
+            blob = if app.on_postgres() { "BYTEA" } else { "BLOB" }
         ))
         .await;
     assert_eq!(stored, 0);
@@ -1073,8 +1074,16 @@ async fn a_failing_measurement_is_failed_after_its_attempts_and_reported() {
     let r = app.upload("S1", &json_batch("m", 3, 5)).await;
     let job = r.json()["job_id"].as_str().unwrap().to_string();
     // Corrupt one stored profile so its computation fails every time.
-    sqlx::query("UPDATE measurements SET heights_mm = X'010203' WHERE measurement_id = 'm-1'")
-        .execute(&app.state.db)
+    let blob = if app.on_postgres() {
+        r"'\x010203'::bytea"
+    } else {
+        "X'010203'"
+    };
+    app.state
+        .db
+        .execute_sql(&format!(
+            "UPDATE measurements SET heights_mm = {blob} WHERE measurement_id = 'm-1'"
+        ))
         .await
         .unwrap();
     let workers = weldforce::jobs::start_workers(&app.state);
@@ -1267,7 +1276,8 @@ async fn routes_and_openapi_paths_match_both_ways() {
 #[tokio::test]
 async fn real_tcp_socket_round_trip() {
     let dir = tempfile::tempdir().unwrap();
-    let state = api::test_state(&dir.path().join("tcp.db")).await.unwrap();
+    let database = common::test_database(dir.path(), "tcp.db").await;
+    let state = api::test_state(database).await.unwrap();
     let admin = api::create_token(&state, Scope::Admin).await.unwrap();
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();

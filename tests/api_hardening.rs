@@ -95,25 +95,30 @@ impl App {
             "tasks",
             "tokens",
         ] {
-            let (n,): (i64,) = sqlx::query_as(&format!("SELECT COUNT(*) FROM {t}"))
-                .fetch_one(&self.state.db)
+            let (n,): (i64,) = self
+                .state
+                .db
+                .fetch_one_as(&format!("SELECT COUNT(*) FROM {t}"))
                 .await
                 .unwrap();
             out.push(format!("{t}={n}"));
         }
-        let rows: Vec<(String, String, f64, String, String, String, String)> = sqlx::query_as(
-            "SELECT section_id, name, line_speed_kmh, rail, vehicle, track, updated_at \
-             FROM sections ORDER BY section_id",
-        )
-        .fetch_all(&self.state.db)
-        .await
-        .unwrap();
+        let rows: Vec<(String, String, f64, String, String, String, String)> = self
+            .state
+            .db
+            .fetch_all_as(
+                "SELECT section_id, name, line_speed_kmh, rail, vehicle, track, updated_at \
+                 FROM sections ORDER BY section_id",
+            )
+            .await
+            .unwrap();
         out.extend(rows.into_iter().map(|r| format!("{r:?}")));
-        let rows: Vec<(String, Option<String>)> =
-            sqlx::query_as("SELECT token_id, revoked_at FROM tokens ORDER BY token_id")
-                .fetch_all(&self.state.db)
-                .await
-                .unwrap();
+        let rows: Vec<(String, Option<String>)> = self
+            .state
+            .db
+            .fetch_all_as("SELECT token_id, revoked_at FROM tokens ORDER BY token_id")
+            .await
+            .unwrap();
         out.extend(rows.into_iter().map(|r| format!("{r:?}")));
         out
     }
@@ -919,20 +924,24 @@ async fn fuzzed_bodies_never_get_a_5xx_and_the_service_keeps_working() {
     assert!(seen.keys().any(|s| *s < 300), "{seen:?}");
     assert!(seen.keys().any(|s| *s >= 400), "{seen:?}");
     // Nothing is half-written: every measurement has a task, every job's total is its tasks.
-    let (orphans,): (i64,) = sqlx::query_as(
-        "SELECT COUNT(*) FROM measurements m WHERE NOT EXISTS \
-         (SELECT 1 FROM tasks t WHERE t.measurement_id = m.measurement_id)",
-    )
-    .fetch_one(&app.state.db)
-    .await
-    .unwrap();
+    let (orphans,): (i64,) = app
+        .state
+        .db
+        .fetch_one_as(
+            "SELECT COUNT(*) FROM measurements m WHERE NOT EXISTS \
+             (SELECT 1 FROM tasks t WHERE t.measurement_id = m.measurement_id)",
+        )
+        .await
+        .unwrap();
     assert_eq!(orphans, 0);
-    let (bad_jobs,): (i64,) = sqlx::query_as(
-        "SELECT COUNT(*) FROM jobs j WHERE total != (SELECT COUNT(*) FROM tasks t WHERE t.job_id = j.job_id)",
-    )
-    .fetch_one(&app.state.db)
-    .await
-    .unwrap();
+    let (bad_jobs,): (i64,) = app
+        .state
+        .db
+        .fetch_one_as(
+            "SELECT COUNT(*) FROM jobs j WHERE total != (SELECT COUNT(*) FROM tasks t WHERE t.job_id = j.job_id)",
+        )
+        .await
+        .unwrap();
     assert_eq!(bad_jobs, 0);
     // And the service keeps working.
     let r = app.upload_json("S1", &json_batch("alive", 2, 12)).await;
@@ -1040,16 +1049,18 @@ async fn a_change_queued_before_the_first_computation_ends_with_the_new_paramete
         speeds.contains(&160.0) && !speeds.contains(&100.0),
         "{speeds:?}"
     );
-    let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM results")
-        .fetch_one(&state.db)
+    let (n,): (i64,) = state
+        .db
+        .fetch_one_as("SELECT COUNT(*) FROM results")
         .await
         .unwrap();
     assert_eq!(n, 4 * 12);
     // Workers write results with synchronous = NORMAL on their connection and must hand it
     // back at FULL: every pooled connection syncs uploads to disk.
+    let pool = state.db.sqlite().expect("an SQLite database");
     let mut held = Vec::new();
-    for _ in 0..state.db.size() {
-        let mut c = state.db.acquire().await.unwrap();
+    for _ in 0..pool.size() {
+        let mut c = pool.acquire().await.unwrap();
         let (sync,): (i64,) = sqlx::query_as("PRAGMA synchronous")
             .fetch_one(&mut *c)
             .await
@@ -1066,6 +1077,10 @@ async fn a_locked_database_is_503_with_retry_after_and_stores_nothing() {
     use sqlx::sqlite::SqliteConnectOptions;
     use sqlx::{Connection, Executor};
     let app = App::new().await;
+    if app.on_postgres() {
+        eprintln!("SQLite only: the database file's write lock");
+        return;
+    }
     app.section("S1", 100.0).await;
     let before = app.snapshot().await;
     let path = app.db_path();

@@ -81,8 +81,11 @@ impl Live {
 
     /// Measurements stored.
     async fn measurements(&self) -> i64 {
-        let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM measurements")
-            .fetch_one(&self.app.state.db)
+        let (n,): (i64,) = self
+            .app
+            .state
+            .db
+            .fetch_one_as("SELECT COUNT(*) FROM measurements")
             .await
             .unwrap();
         n

@@ -92,8 +92,11 @@ async fn create_section(live: &LiveApp, id: &str) {
 }
 
 async fn stored_measurements(live: &LiveApp) -> i64 {
-    let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM measurements")
-        .fetch_one(&live.app.state.db)
+    let (n,): (i64,) = live
+        .app
+        .state
+        .db
+        .fetch_one_as("SELECT COUNT(*) FROM measurements")
         .await
         .unwrap();
     n

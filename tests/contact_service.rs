@@ -497,7 +497,7 @@ async fn the_service_default_applies_to_sections_without_a_choice_and_a_new_one_
     let with = |contact: ContactChoice| {
         let db = db.clone();
         move |c: &mut ServiceConfig| {
-            c.database = db;
+            c.database = db.into();
             c.analysis.contact = contact;
         }
     };
@@ -684,7 +684,7 @@ async fn the_weld_summary_names_the_law_of_its_larger_force_and_every_loader_cou
             warnings: Vec::new(),
         })
         .collect();
-    let mut tx = pool.begin().await.unwrap();
+    let mut tx = weldforce::store::begin_write(&pool).await.unwrap();
     measurements::insert_many(&mut tx, &new.iter().collect::<Vec<_>>(), now)
         .await
         .unwrap();
@@ -726,17 +726,15 @@ async fn the_weld_summary_names_the_law_of_its_larger_force_and_every_loader_cou
             model_fingerprint: None,
         })
         .collect();
-    let mut tx = pool.begin().await.unwrap();
+    let mut tx = weldforce::store::begin_write(&pool).await.unwrap();
     results::write(&mut tx, &computed.iter().collect::<Vec<_>>(), now)
         .await
         .unwrap();
     tx.commit().await.unwrap();
-    let rows: Vec<(String, Option<String>, Option<f64>)> = sqlx::query_as(
-        "SELECT weld_id, contact_model, contact_loss_ms FROM welds ORDER BY weld_id",
-    )
-    .fetch_all(&pool)
-    .await
-    .unwrap();
+    let rows: Vec<(String, Option<String>, Option<f64>)> = pool
+        .fetch_all_as("SELECT weld_id, contact_model, contact_loss_ms FROM welds ORDER BY weld_id")
+        .await
+        .unwrap();
     for ((weld, model, loss), case) in rows.iter().zip(&cases) {
         assert_eq!(weld, case.0);
         assert_eq!(model.as_deref(), case.4, "{weld}");
@@ -797,21 +795,21 @@ async fn the_weld_summary_names_the_law_of_its_larger_force_and_every_loader_cou
     }
     // The compact form written from memory is the one derived from the stored rows.
     let read = || async {
-        let v: Vec<(String, i64, i64)> = sqlx::query_as(
-            "SELECT measurement_id, nonlinear_line_speed, nonlinear_any_speed \
-             FROM measurement_forces ORDER BY measurement_id",
-        )
-        .fetch_all(&pool)
-        .await
-        .unwrap();
+        let v: Vec<(String, i64, i64)> = pool
+            .fetch_all_as(
+                "SELECT measurement_id, nonlinear_line_speed, nonlinear_any_speed \
+                 FROM measurement_forces ORDER BY measurement_id",
+            )
+            .await
+            .unwrap();
         v
     };
     let written = read().await;
-    let mut conn = pool.acquire().await.unwrap();
-    population::write_compact_forces(&mut conn, written.iter().map(|r| r.0.as_str()))
+    let mut tx = weldforce::store::begin_write(&pool).await.unwrap();
+    population::write_compact_forces(&mut tx, written.iter().map(|r| r.0.as_str()))
         .await
         .unwrap();
-    drop(conn);
+    tx.commit().await.unwrap();
     assert_eq!(written, read().await);
 }
 
@@ -821,6 +819,10 @@ async fn the_weld_summary_names_the_law_of_its_larger_force_and_every_loader_cou
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_database_from_before_the_contact_model_reads_as_linear_and_is_recomputed() {
     use sqlx::sqlite::SqliteConnectOptions;
+    if weldforce::store::test_postgres::backend_is_postgres() {
+        eprintln!("SQLite only: a database file from before migration 0007");
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("old.db");
     // The schema as it was: migrations 0001–0006 only.
@@ -905,7 +907,7 @@ async fn a_database_from_before_the_contact_model_reads_as_linear_and_is_recompu
 
     // Opened by this binary: migration 0007, the compact forces backfilled, the stale scan.
     let mut s = Live {
-        live: LiveApp::start(|c| c.database = db.clone()).await,
+        live: LiveApp::start(|c| c.database = db.clone().into()).await,
         workers: None,
     };
     let m = s.measurement("O-big").await;

@@ -4,72 +4,20 @@
 
 mod common;
 
+use common::serve::{free_port, serve_cmd, spawn_logged, wait_ready, Server, BIN};
 use common::{http, json_batch, Spec};
 use serde_json::Value;
 use std::net::SocketAddr;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
+use weldforce::store::{Database, Db};
 
-const BIN: &str = env!("CARGO_BIN_EXE_weldforce");
 /// 5 configured speeds + the line speed (100 km/h), both directions.
 const RESULTS_PER_MEASUREMENT: i64 = 12;
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-/// A running `weldforce serve`; killed (SIGKILL) and reaped when dropped, so a failing
-/// test leaves no process behind.
-struct Server(Child);
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        if let Ok(None) = self.0.try_wait() {
-            let _ = self.0.kill();
-        }
-        let _ = self.0.wait();
-    }
-}
-
-fn serve(db: &Path, port: u16, log: &Path, workers: u32) -> Server {
-    let log = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(log)
-        .unwrap();
-    Command::new(BIN)
-        .args(["serve", "--listen", &format!("127.0.0.1:{port}")])
-        .args(["--workers", &workers.to_string()])
-        .args(["--lease-secs", "3"])
-        .arg("--database")
-        .arg(db)
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::null())
-        .stderr(log)
-        .spawn()
-        .map(Server)
-        .unwrap()
-}
-
-async fn wait_ready(addr: SocketAddr) {
-    let start = Instant::now();
-    loop {
-        if let Ok(r) = http(addr, "GET", "/readyz", &[], b"").await {
-            if r.status == 200 {
-                return;
-            }
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "server did not become ready"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+fn serve(db: &Database, port: u16, log: &Path, workers: u32) -> Server {
+    spawn_logged(serve_cmd(db.arg(), port, workers, 3), log)
 }
 
 async fn jobs_done(addr: SocketAddr, auth: &str, jobs: &[String]) -> (i64, i64, Vec<Value>) {
@@ -96,19 +44,19 @@ async fn jobs_done(addr: SocketAddr, auth: &str, jobs: &[String]) -> (i64, i64, 
 /// thread on a free port, and creates section `id` (line speed 100 km/h).
 /// Returns the `Bearer` header value, the port and the server.
 async fn start_with_section(
-    db_path: &Path,
+    database: &Database,
     log: &Path,
     id: &str,
     name: &str,
 ) -> (String, u16, Server) {
-    let auth = format!("Bearer {}", common::cli_token(db_path, "admin"));
+    let auth = format!("Bearer {}", common::cli_token(database.arg(), "admin"));
     let json_h = [
         ("authorization", auth.as_str()),
         ("content-type", "application/json"),
     ];
     let port = free_port();
     let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
-    let child = serve(db_path, port, log, 1);
+    let child = serve(database, port, log, 1);
     wait_ready(addr).await;
     let body = format!(r#"{{"section_id": "{id}", "name": "{name}", "line_speed_kmh": 100}}"#);
     let r = http(addr, "POST", "/api/v1/sections", &json_h, body.as_bytes())
@@ -157,21 +105,18 @@ async fn sigterm_and_wait_exit(child: &mut Server, poll: Duration) -> Instant {
     start
 }
 
-async fn db(path: &Path) -> sqlx::SqlitePool {
-    sqlx::sqlite::SqlitePoolOptions::new()
-        .max_connections(1)
-        .connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(path))
-        .await
-        .unwrap()
+/// A one-connection pool on the database of a stopped (or running) server, for checks.
+async fn db(database: &Database) -> Db {
+    weldforce::store::open(database, 1).await.unwrap()
 }
 
-#[test]
-fn token_create_prints_the_token_alone_and_rejects_bad_scopes() {
+#[tokio::test]
+async fn token_create_prints_the_token_alone_and_rejects_bad_scopes() {
     let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("t.db");
+    let db = common::test_database(dir.path(), "t.db").await;
     let out = Command::new(BIN)
         .args(["token", "create", "--scope", "read", "--database"])
-        .arg(&db)
+        .arg(db.arg())
         .output()
         .unwrap();
     assert!(out.status.success());
@@ -181,7 +126,7 @@ fn token_create_prints_the_token_alone_and_rejects_bad_scopes() {
     assert!(lines[0].starts_with("wf_") && lines[0].len() > 60);
     let out = Command::new(BIN)
         .args(["token", "create", "--scope", "root", "--database"])
-        .arg(&db)
+        .arg(db.arg())
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
@@ -202,10 +147,10 @@ fn token_create_prints_the_token_alone_and_rejects_bad_scopes() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
     let dir = tempfile::tempdir().unwrap();
-    let db_path = dir.path().join("crash.db");
+    let database = common::test_database(dir.path(), "crash.db").await;
     let log = dir.path().join("serve.log");
     // One compute thread before the kill, so that the kill surely lands mid-computation.
-    let (auth, port, mut child) = start_with_section(&db_path, &log, "K", "crash").await;
+    let (auth, port, mut child) = start_with_section(&database, &log, "K", "crash").await;
     let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
     let json_h = [
         ("authorization", auth.as_str()),
@@ -252,32 +197,32 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
     );
 
     // At the moment of the kill every measurement has all of its results or none.
-    let pool = db(&db_path).await;
-    let partial: (i64,) = sqlx::query_as(
-        "SELECT COUNT(*) FROM (SELECT measurement_id, COUNT(*) AS c FROM results GROUP BY measurement_id) WHERE c <> ?",
-    )
-    .bind(RESULTS_PER_MEASUREMENT)
-    .fetch_one(&pool)
-    .await
-    .unwrap();
+    let pool = db(&database).await;
+    let partial: (i64,) = pool
+        .fetch_one_as(&format!(
+            "SELECT COUNT(*) FROM (SELECT measurement_id, COUNT(*) AS c FROM results \
+             GROUP BY measurement_id) AS per WHERE c <> {RESULTS_PER_MEASUREMENT}"
+        ))
+        .await
+        .unwrap();
     assert_eq!(partial.0, 0, "partially written results after SIGKILL");
-    let (stored,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM measurements")
-        .fetch_one(&pool)
+    let (stored,): (i64,) = pool
+        .fetch_one_as("SELECT COUNT(*) FROM measurements")
         .await
         .unwrap();
     assert_eq!(
         stored, n,
         "every 202-answered measurement survives the kill"
     );
-    let (in_flight,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM tasks WHERE status <> 'done'")
-        .fetch_one(&pool)
+    let (in_flight,): (i64,) = pool
+        .fetch_one_as("SELECT COUNT(*) FROM tasks WHERE status <> 'done'")
         .await
         .unwrap();
     assert!(in_flight > 0);
     pool.close().await;
 
     // Restart on the same database: expired leases are taken again, the rest is computed.
-    let mut child = serve(&db_path, port, &log, 2);
+    let mut child = serve(&database, port, &log, 2);
     wait_ready(addr).await;
     let start = Instant::now();
     let all = loop {
@@ -303,15 +248,16 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
     }
 
     // Exactly once: 12 results per accepted measurement, 12 distinct (speed, direction).
-    let pool = db(&db_path).await;
-    let rows: Vec<(String, i64, i64)> = sqlx::query_as(
-        "SELECT m.measurement_id, COUNT(r.speed_kmh), COUNT(DISTINCT r.speed_kmh || r.direction) \
-         FROM measurements m LEFT JOIN results r ON r.measurement_id = m.measurement_id \
-         GROUP BY m.measurement_id",
-    )
-    .fetch_all(&pool)
-    .await
-    .unwrap();
+    let pool = db(&database).await;
+    let rows: Vec<(String, i64, i64)> = pool
+        .fetch_all_as(
+            "SELECT m.measurement_id, COUNT(r.speed_kmh), \
+             COUNT(DISTINCT CAST(r.speed_kmh AS TEXT) || r.direction) \
+             FROM measurements m LEFT JOIN results r ON r.measurement_id = m.measurement_id \
+             GROUP BY m.measurement_id",
+        )
+        .await
+        .unwrap();
     assert_eq!(rows.len() as i64, n);
     let ids: std::collections::HashSet<&str> = rows.iter().map(|r| r.0.as_str()).collect();
     for id in &accepted {
@@ -324,14 +270,16 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
             "{id}"
         );
     }
-    let (tasks_done, tasks): (i64, i64) =
-        sqlx::query_as("SELECT SUM(status = 'done'), COUNT(*) FROM tasks")
-            .fetch_one(&pool)
-            .await
-            .unwrap();
+    let (tasks_done, tasks): (i64, i64) = pool
+        .fetch_one_as(
+            "SELECT CAST(SUM(CASE WHEN status = 'done' THEN 1 ELSE 0 END) AS BIGINT), COUNT(*) \
+             FROM tasks",
+        )
+        .await
+        .unwrap();
     assert_eq!((tasks_done, tasks), (n, n));
-    let (recomputed,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM tasks WHERE attempts > 1")
-        .fetch_one(&pool)
+    let (recomputed,): (i64,) = pool
+        .fetch_one_as("SELECT COUNT(*) FROM tasks WHERE attempts > 1")
         .await
         .unwrap();
     pool.close().await;
@@ -369,9 +317,9 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sigterm_mid_batch_stops_claiming_and_leaves_no_task_running() {
     let dir = tempfile::tempdir().unwrap();
-    let db_path = dir.path().join("term.db");
+    let database = common::test_database(dir.path(), "term.db").await;
     let log = dir.path().join("serve.log");
-    let (auth, port, mut child) = start_with_section(&db_path, &log, "T", "term").await;
+    let (auth, port, mut child) = start_with_section(&database, &log, "T", "term").await;
     let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
     let json_h = [
         ("authorization", auth.as_str()),
@@ -393,14 +341,16 @@ async fn sigterm_mid_batch_stops_claiming_and_leaves_no_task_running() {
         tokio::time::sleep(Duration::from_millis(10)).await;
     };
     let start = sigterm_and_wait_exit(&mut child, Duration::from_millis(20)).await;
-    let pool = db(&db_path).await;
-    let (running, done, total, queued_with_attempts): (i64, i64, i64, i64) = sqlx::query_as(
-        "SELECT COALESCE(SUM(status = 'running'), 0), COALESCE(SUM(status = 'done'), 0), COUNT(*), \
-         COALESCE(SUM(status = 'queued' AND attempts > 0), 0) FROM tasks",
-    )
-    .fetch_one(&pool)
-    .await
-    .unwrap();
+    let pool = db(&database).await;
+    let (running, done, total, queued_with_attempts): (i64, i64, i64, i64) = pool
+        .fetch_one_as(
+            "SELECT CAST(COALESCE(SUM(CASE WHEN status = 'running' THEN 1 ELSE 0 END), 0) AS BIGINT), \
+             CAST(COALESCE(SUM(CASE WHEN status = 'done' THEN 1 ELSE 0 END), 0) AS BIGINT), COUNT(*), \
+             CAST(COALESCE(SUM(CASE WHEN status = 'queued' AND attempts > 0 THEN 1 ELSE 0 END), 0) \
+             AS BIGINT) FROM tasks",
+        )
+        .await
+        .unwrap();
     pool.close().await;
     assert_eq!(running, 0, "tasks left running after a graceful stop");
     assert_eq!(

@@ -333,11 +333,10 @@ async fn fig12_draws_every_weld_below_y_equals_x_and_shows_a_planted_error() {
     assert_eq!(few.points[1].weld_id, all.points[6].weld_id);
 
     // A data error (25 mm above 5 mm) is counted and drawn apart, whatever the sample.
-    sqlx::query(
+    db.execute_sql(
         "UPDATE welds SET max_abs_inclination_25mm_mrad = max_abs_inclination_mrad + 1 \
          WHERE section_id = 'fig12' AND weld_id = 'f12-w3'",
     )
-    .execute(db)
     .await
     .expect("plant");
     let page = live.text("/dashboard/sections/fig12").await;

@@ -153,8 +153,10 @@ async fn an_upload_too_short_for_the_window_is_a_422_field_error() {
         "{reason}"
     );
     // Atomic: the good item of the batch is not stored either.
-    let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM measurements")
-        .fetch_one(&app.state.db)
+    let (n,): (i64,) = app
+        .state
+        .db
+        .fetch_one_as("SELECT COUNT(*) FROM measurements")
         .await
         .unwrap();
     assert_eq!(n, 0);

@@ -177,11 +177,13 @@ async fn the_session_cookie_is_not_the_token_and_no_bearer_token() {
     assert_eq!(r.status, 401);
 
     // The database keeps only hashes: neither the session id nor the token appears in it.
-    let rows: Vec<(Vec<u8>, String, String)> =
-        sqlx::query_as("SELECT session_sha256, token_id, scope FROM sessions")
-            .fetch_all(&s.app.state.db)
-            .await
-            .unwrap();
+    let rows: Vec<(Vec<u8>, String, String)> = s
+        .app
+        .state
+        .db
+        .fetch_all_as("SELECT session_sha256, token_id, scope FROM sessions")
+        .await
+        .unwrap();
     assert_eq!(rows.len(), 2);
     for (hash, token_id, scope) in &rows {
         assert_eq!(hash.len(), 32);
@@ -295,7 +297,9 @@ async fn revoking_the_token_ends_its_sessions() {
     let read = s.app.read.clone();
     let a = s.session(&read).await;
     // A second session through the one-time link.
-    let link = weldforce::dashboard::one_time_link(&s.app.state, &read, Duration::from_secs(60));
+    let link = weldforce::dashboard::one_time_link(&s.app.state, &read, Duration::from_secs(60))
+        .await
+        .unwrap();
     let r = s.get(&link, &[]).await;
     assert_eq!(r.status, 303);
     let b = cookie_value(&r).unwrap();
@@ -331,7 +335,9 @@ async fn revoking_the_token_ends_its_sessions() {
     // The rows are gone, not merely refused.
     assert_eq!(sessions::count(&s.app.state.db).await.unwrap(), 1);
     // A link made before the revocation no longer signs in.
-    let link = weldforce::dashboard::one_time_link(&s.app.state, &read, Duration::from_secs(60));
+    let link = weldforce::dashboard::one_time_link(&s.app.state, &read, Duration::from_secs(60))
+        .await
+        .unwrap();
     let r = s.get(&link, &[]).await;
     assert_eq!(r.status, 401);
     assert!(r.header("set-cookie").is_none());
@@ -346,9 +352,13 @@ async fn an_expired_session_is_refused_and_purged() {
         s.get_with_cookie("/api/v1/sections", &sid).await.status,
         200
     );
-    sqlx::query("UPDATE sessions SET expires_at = ?")
-        .bind(weldforce::store::now_unix() - 1)
-        .execute(&s.app.state.db)
+    s.app
+        .state
+        .db
+        .execute_sql(&format!(
+            "UPDATE sessions SET expires_at = {}",
+            weldforce::store::now_unix() - 1
+        ))
         .await
         .unwrap();
     assert_eq!(
@@ -387,7 +397,9 @@ async fn sessions_and_codes_are_bounded() {
     // Far more one-time links than the bound: the newest still works.
     let mut link = String::new();
     for _ in 0..weldforce::dashboard::MAX_PENDING_SIGN_IN_CODES * 3 {
-        link = weldforce::dashboard::one_time_link(&s.app.state, &read, Duration::from_secs(60));
+        link = weldforce::dashboard::one_time_link(&s.app.state, &read, Duration::from_secs(60))
+            .await
+            .unwrap();
     }
     assert_eq!(s.get(&link, &[]).await.status, 303);
 }
@@ -398,7 +410,9 @@ async fn the_sign_in_code_and_secrets_never_reach_the_log() {
     let s = serve().await;
     let read = s.app.read.clone();
     let admin = s.app.admin.clone();
-    let link = weldforce::dashboard::one_time_link(&s.app.state, &read, Duration::from_secs(60));
+    let link = weldforce::dashboard::one_time_link(&s.app.state, &read, Duration::from_secs(60))
+        .await
+        .unwrap();
     let code = link.rsplit('/').next().unwrap().to_string();
     // The link signs in once, then answers 404.
     let r = s.get(&link, &[]).await;

@@ -149,19 +149,21 @@ impl Service {
     }
 
     async fn count(&self, sql: &str) -> i64 {
-        let (n,): (i64,) = sqlx::query_as(sql).fetch_one(&self.state.db).await.unwrap();
+        let (n,): (i64,) = self.state.db.fetch_one_as(sql).await.unwrap();
         n
     }
 
     /// Ids of the recompute jobs not finished yet.
     async fn open_recompute_jobs(&self) -> Vec<String> {
-        let rows: Vec<(String,)> = sqlx::query_as(
-            "SELECT job_id FROM jobs WHERE kind = 'recompute' AND finished_at IS NULL \
-             ORDER BY job_id",
-        )
-        .fetch_all(&self.state.db)
-        .await
-        .unwrap();
+        let rows: Vec<(String,)> = self
+            .state
+            .db
+            .fetch_all_as(
+                "SELECT job_id FROM jobs WHERE kind = 'recompute' AND finished_at IS NULL \
+                 ORDER BY job_id",
+            )
+            .await
+            .unwrap();
         rows.into_iter().map(|(j,)| j).collect()
     }
 
@@ -564,7 +566,7 @@ async fn results_older_than_fingerprints_are_stale_once_the_service_starts() {
         "UPDATE sections SET model_fingerprint = NULL",
         "UPDATE welds SET model_fingerprint = NULL, stale = 0",
     ] {
-        sqlx::query(sql).execute(&s.state.db).await.unwrap();
+        s.state.db.execute_sql(sql).await.unwrap();
     }
     // Without a section fingerprint nothing is judged stale.
     assert_eq!(s.stale_gauge(&t.read).await, 0);
@@ -593,11 +595,10 @@ async fn start_up_stale_scan_on_100k_measurements() {
     common::synthetic::fill_section(&pool, "big", 100.0, &[80.0, 100.0], 90_910, 7)
         .await
         .unwrap();
-    let (n, computed): (i64, i64) =
-        sqlx::query_as("SELECT COUNT(*), COUNT(computed_at) FROM measurements")
-            .fetch_one(&pool)
-            .await
-            .unwrap();
+    let (n, computed): (i64, i64) = pool
+        .fetch_one_as("SELECT COUNT(*), COUNT(computed_at) FROM measurements")
+        .await
+        .unwrap();
     eprintln!(
         "filled {n} measurements ({computed} computed) in {:.1} s",
         t0.elapsed().as_secs_f64()
@@ -607,7 +608,7 @@ async fn start_up_stale_scan_on_100k_measurements() {
         .await
         .unwrap();
     for sql in ["DROP INDEX measurements_model", "DROP INDEX welds_stale"] {
-        sqlx::query(sql).execute(&bare).await.unwrap();
+        bare.execute_sql(sql).await.unwrap();
     }
     let t1 = Instant::now();
     common::synthetic::fill_section(&bare, "big", 100.0, &[80.0, 100.0], 90_910, 7)
@@ -640,16 +641,14 @@ async fn start_up_stale_scan_on_100k_measurements() {
     // Again: all stale, all queued already.
     assert_eq!(run("all stale, all queued").await.queued(), 0);
     // The steady state: every result current, nothing queued.
-    sqlx::query(
+    pool.execute_sql(
         "UPDATE measurements SET model_fingerprint = \
          (SELECT model_fingerprint FROM sections s WHERE s.section_id = measurements.section_id) \
          WHERE computed_at IS NOT NULL",
     )
-    .execute(&pool)
     .await
     .unwrap();
-    sqlx::query("UPDATE tasks SET status = 'done'")
-        .execute(&pool)
+    pool.execute_sql("UPDATE tasks SET status = 'done'")
         .await
         .unwrap();
     assert_eq!(run("nothing stale").await.queued(), 0);

@@ -293,12 +293,14 @@ async fn latest_measurement_per_weld_and_date_ranges() {
     assert_eq!(incl(&latest_a), incl(&june_a));
     assert_ne!(incl(&march_a), incl(&june_a));
     // Independent check of the March mean from the stored metrics.
-    let (m,): (f64,) = sqlx::query_as(
-        "SELECT AVG(max_abs_inclination_mrad) FROM measurements WHERE section_id = 'A' AND measured_at < '2026-04-01'",
-    )
-    .fetch_one(&app.state.db)
-    .await
-    .unwrap();
+    let (m,): (f64,) = app
+        .state
+        .db
+        .fetch_one_as(
+            "SELECT AVG(max_abs_inclination_mrad) FROM measurements WHERE section_id = 'A' AND measured_at < '2026-04-01'",
+        )
+        .await
+        .unwrap();
     assert!((incl(&march_a) - m).abs() < 1e-9);
     // Two sections: A's line speed 100 and B's 160 each add a speed of their own.
     let both = app
@@ -540,8 +542,10 @@ async fn compact_forces_follow_recomputation_and_backfill() {
         "forces of the new wheel mass"
     );
     loaders_agree(&app.state, &filter).await;
-    let (rows,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM measurement_forces")
-        .fetch_one(&app.state.db)
+    let (rows,): (i64,) = app
+        .state
+        .db
+        .fetch_one_as("SELECT COUNT(*) FROM measurement_forces")
         .await
         .unwrap();
     assert_eq!(rows, 8, "one compact row per measurement, overwritten");
@@ -549,13 +553,15 @@ async fn compact_forces_follow_recomputation_and_backfill() {
 
     // Half the compact rows lost (as in a database from before migration 0002): the loader
     // answers from the results table, and the backfill restores exactly what was there.
-    let full: Vec<(String, Vec<u8>)> =
-        sqlx::query_as("SELECT measurement_id, forces FROM measurement_forces ORDER BY 1")
-            .fetch_all(&app.state.db)
-            .await
-            .unwrap();
-    sqlx::query("DELETE FROM measurement_forces WHERE measurement_id LIKE 'p-1%' OR measurement_id LIKE 'p-3%' OR measurement_id LIKE 'p-5%' OR measurement_id LIKE 'p-7%'")
-        .execute(&app.state.db)
+    let full: Vec<(String, Vec<u8>)> = app
+        .state
+        .db
+        .fetch_all_as("SELECT measurement_id, forces FROM measurement_forces ORDER BY 1")
+        .await
+        .unwrap();
+    app.state
+        .db
+        .execute_sql("DELETE FROM measurement_forces WHERE measurement_id LIKE 'p-1%' OR measurement_id LIKE 'p-3%' OR measurement_id LIKE 'p-5%' OR measurement_id LIKE 'p-7%'")
         .await
         .unwrap();
     let partial = population::load_compact(&app.state.db, &filter)
@@ -567,11 +573,12 @@ async fn compact_forces_follow_recomputation_and_backfill() {
         .await
         .unwrap();
     assert_eq!(written, 4);
-    let again: Vec<(String, Vec<u8>)> =
-        sqlx::query_as("SELECT measurement_id, forces FROM measurement_forces ORDER BY 1")
-            .fetch_all(&app.state.db)
-            .await
-            .unwrap();
+    let again: Vec<(String, Vec<u8>)> = app
+        .state
+        .db
+        .fetch_all_as("SELECT measurement_id, forces FROM measurement_forces ORDER BY 1")
+        .await
+        .unwrap();
     assert_eq!(again, full);
     assert_eq!(
         population::backfill_compact_forces(&app.state.db)

@@ -457,6 +457,10 @@ async fn the_filter_is_exactly_the_unfiltered_list_split_by_warnings_count() {
 /// heights at the next start-up, their welds counted; later start-ups find nothing to do.
 #[tokio::test]
 async fn measurements_stored_before_the_migration_are_checked_at_start_up() {
+    if weldforce::store::test_postgres::backend_is_postgres() {
+        eprintln!("SQLite only: a database file from before migration 0006");
+        return;
+    }
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("old.db");
     // The schema before 0006: the embedded migrations without it, from a copy of their files.
@@ -465,6 +469,10 @@ async fn measurements_stored_before_the_migration_are_checked_at_start_up() {
     let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("migrations");
     for e in std::fs::read_dir(&src).unwrap() {
         let path = e.unwrap().path();
+        if !path.is_file() {
+            // migrations/postgres/: the other backend's.
+            continue;
+        }
         let name = path.file_name().unwrap().to_string_lossy().to_string();
         let version: u32 = name[..4].parse().unwrap();
         if version < 6 {
@@ -522,11 +530,10 @@ async fn measurements_stored_before_the_migration_are_checked_at_start_up() {
         pool.close().await;
     }
     let pool = weldforce::store::open(&db, 2).await.unwrap();
-    let rows: Vec<(String, Option<String>)> =
-        sqlx::query_as("SELECT measurement_id, warnings FROM measurements ORDER BY 1")
-            .fetch_all(&pool)
-            .await
-            .unwrap();
+    let rows: Vec<(String, Option<String>)> = pool
+        .fetch_all_as("SELECT measurement_id, warnings FROM measurements ORDER BY 1")
+        .await
+        .unwrap();
     assert_eq!(rows[0], ("old-clean".to_string(), Some("[]".to_string())));
     let spike: Value = serde_json::from_str(rows[1].1.as_deref().unwrap()).unwrap();
     assert_eq!(spike[0]["code"], "spike", "{spike}");
@@ -536,11 +543,10 @@ async fn measurements_stored_before_the_migration_are_checked_at_start_up() {
         (at - (100.0 + 5.0 * SPIKE_INDEX as f64)).abs() <= 5.0,
         "{at}"
     );
-    let counts: Vec<(String, Option<i64>)> =
-        sqlx::query_as("SELECT weld_id, warnings_count FROM welds ORDER BY 1")
-            .fetch_all(&pool)
-            .await
-            .unwrap();
+    let counts: Vec<(String, Option<i64>)> = pool
+        .fetch_all_as("SELECT weld_id, warnings_count FROM welds ORDER BY 1")
+        .await
+        .unwrap();
     assert_eq!(
         counts,
         vec![

@@ -12,10 +12,16 @@ use weldforce::store::measurements::{self, NewMeasurement};
 use weldforce::store::results::{self, Computed};
 use weldforce::store::sections::{self, Section};
 use weldforce::store::welds::{self, WeldQuery, WeldRow, WeldSort};
+use weldforce::store::Db;
 
 const LINE: f64 = 100.0;
 
-async fn db() -> (tempfile::TempDir, SqlitePool) {
+/// The SQLite pool of `db` (the reference queries of this file are SQLite's).
+fn sqlite(db: &Db) -> &SqlitePool {
+    db.sqlite().expect("an SQLite database")
+}
+
+async fn db() -> (tempfile::TempDir, Db) {
     let dir = tempfile::tempdir().unwrap();
     let pool = weldforce::store::open(&dir.path().join("w.db"), 2)
         .await
@@ -96,8 +102,8 @@ fn computed(id: &str, speeds: &[f64], line: f64, f: f64) -> Computed {
     }
 }
 
-async fn upload(pool: &SqlitePool, items: &[NewMeasurement]) {
-    let mut tx = pool.begin().await.unwrap();
+async fn upload(pool: &Db, items: &[NewMeasurement]) {
+    let mut tx = weldforce::store::begin_write(pool).await.unwrap();
     let refs: Vec<&NewMeasurement> = items.iter().collect();
     measurements::insert_many(&mut tx, &refs, "2026-06-01T00:00:00Z")
         .await
@@ -105,8 +111,8 @@ async fn upload(pool: &SqlitePool, items: &[NewMeasurement]) {
     tx.commit().await.unwrap();
 }
 
-async fn write(pool: &SqlitePool, items: &[Computed]) {
-    let mut tx = pool.begin().await.unwrap();
+async fn write(pool: &Db, items: &[Computed]) {
+    let mut tx = weldforce::store::begin_write(pool).await.unwrap();
     let refs: Vec<&Computed> = items.iter().collect();
     results::write(&mut tx, &refs, "2026-06-02T00:00:00Z")
         .await
@@ -125,14 +131,14 @@ struct Weld {
     computed_at: Option<String>,
 }
 
-async fn weld(pool: &SqlitePool, s: &str, w: &str) -> Weld {
+async fn weld(pool: &Db, s: &str, w: &str) -> Weld {
     sqlx::query_as(
         "SELECT measurement_id, measurement_count, line_speed_kmh, max_abs_force_kn, qi, \
          contact_loss, computed_at FROM welds WHERE section_id = ? AND weld_id = ?",
     )
     .bind(s)
     .bind(w)
-    .fetch_one(pool)
+    .fetch_one(sqlite(pool))
     .await
     .unwrap()
 }
@@ -198,14 +204,14 @@ async fn results_fill_the_summary_and_a_recomputation_and_a_line_speed_change_fo
     // The line speed changes to 80 km/h: results at 80 exist, the summary follows at once.
     let mut s = sections::get(&pool, "s").await.unwrap().unwrap();
     s.line_speed_kmh = 80.0;
-    let mut tx = pool.begin().await.unwrap();
+    let mut tx = weldforce::store::begin_write(&pool).await.unwrap();
     sections::update(&mut tx, &s).await.unwrap();
     tx.commit().await.unwrap();
     let w = weld(&pool, "s", "w1").await;
     assert_eq!((w.line_speed_kmh, w.max_abs_force_kn), (80.0, Some(97.0)));
     // To 90 km/h: nothing computed there yet, empty until the re-computation writes it.
     s.line_speed_kmh = 90.0;
-    let mut tx = pool.begin().await.unwrap();
+    let mut tx = weldforce::store::begin_write(&pool).await.unwrap();
     sections::update(&mut tx, &s).await.unwrap();
     tx.commit().await.unwrap();
     let w = weld(&pool, "s", "w1").await;
@@ -219,7 +225,7 @@ async fn results_fill_the_summary_and_a_recomputation_and_a_line_speed_change_fo
 }
 
 /// The maintenance list before migration 0004.
-async fn reference(pool: &SqlitePool, q: &WeldQuery) -> Vec<WeldRow> {
+async fn reference(pool: &Db, q: &WeldQuery) -> Vec<WeldRow> {
     let col = match q.sort.0 {
         WeldSort::MaxAbsForce => "max_abs_force_kn",
         WeldSort::Qi => "qi",
@@ -237,14 +243,14 @@ async fn reference(pool: &SqlitePool, q: &WeldQuery) -> Vec<WeldRow> {
         .bind(q.contact_loss)
         .bind(q.limit)
         .bind(q.offset)
-        .fetch_all(pool)
+        .fetch_all(sqlite(pool))
         .await
         .unwrap()
 }
 
 /// A mixed section: re-measured welds (newer, older, same time), uncomputed ones, equal
 /// forces (ties by weld id), missing positions, and a second section beside it.
-async fn mixed(pool: &SqlitePool) {
+async fn mixed(pool: &Db) {
     sections::insert(pool, &section("s", LINE)).await.unwrap();
     sections::insert(pool, &section("t", LINE)).await.unwrap();
     let mut ms = Vec::new();
@@ -352,12 +358,11 @@ struct WeldDump {
 async fn the_migration_backfill_builds_the_same_table() {
     let (_d, pool) = db().await;
     mixed(&pool).await;
-    let dump = |pool: SqlitePool| async move {
-        let rows: Vec<WeldDump> =
-            sqlx::query_as("SELECT * FROM welds ORDER BY section_id, weld_id")
-                .fetch_all(&pool)
-                .await
-                .unwrap();
+    let dump = |pool: Db| async move {
+        let rows: Vec<WeldDump> = pool
+            .fetch_all_as("SELECT * FROM welds ORDER BY section_id, weld_id")
+            .await
+            .unwrap();
         rows
     };
     let maintained = dump(pool.clone()).await;
@@ -367,11 +372,11 @@ async fn the_migration_backfill_builds_the_same_table() {
     )
     .unwrap();
     let backfill = &sql[sql.find("WITH k(").expect("the backfill statement")..];
-    sqlx::query("DELETE FROM welds")
-        .execute(&pool)
+    pool.execute_sql("DELETE FROM welds").await.unwrap();
+    sqlx::raw_sql(backfill)
+        .execute(sqlite(&pool))
         .await
         .unwrap();
-    sqlx::raw_sql(backfill).execute(&pool).await.unwrap();
     assert_eq!(dump(pool.clone()).await, maintained);
 }
 
@@ -399,7 +404,7 @@ async fn the_statistics_population_is_the_welds_tables_current_measurements() {
              ON m.measurement_id = w.measurement_id WHERE w.section_id = ? ORDER BY m.rowid",
         )
         .bind(section)
-        .fetch_all(&pool)
+        .fetch_all(sqlite(&pool))
         .await
         .expect("welds table");
         table.sort_unstable();

@@ -12,21 +12,19 @@ mod common;
 use axum::body::Body;
 use axum::http::Request;
 use axum::Router;
+use common::serve::{free_port, serve_cmd, spawn_logged, wait_ready, Server};
 use common::{http, json_batch};
 use http_body_util::BodyExt;
 use serde_json::{json, Value};
-use sqlx::SqlitePool;
 use std::net::SocketAddr;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use tower::ServiceExt;
 use weldforce::api::{self, AppState};
 use weldforce::jobs::queue;
 use weldforce::store::tokens::Scope;
-use weldforce::store::StoreError;
+use weldforce::store::{Db, StoreError};
 
-const BIN: &str = env!("CARGO_BIN_EXE_weldforce");
 /// 5 configured speeds + the line speed, both directions.
 const RESULTS_PER_MEASUREMENT: i64 = 12;
 /// Guard of every wait for the queue (the machine is shared: generous).
@@ -49,8 +47,8 @@ async fn call(router: &Router, method: &str, path: &str, token: &str, body: Valu
     )
 }
 
-async fn count(db: &SqlitePool, sql: &str) -> i64 {
-    let (n,): (i64,) = sqlx::query_as(sql).fetch_one(db).await.unwrap();
+async fn count(db: &Db, sql: &str) -> i64 {
+    let (n,): (i64,) = db.fetch_one_as(sql).await.unwrap();
     n
 }
 
@@ -93,7 +91,7 @@ async fn die_holding_leases(state: AppState, router: Router, claimed: usize) {
     drop(state);
 }
 
-async fn wait_all_done(db: &SqlitePool, n: i64) {
+async fn wait_all_done(db: &Db, n: i64) {
     let start = Instant::now();
     loop {
         if count(db, "SELECT COUNT(*) FROM tasks WHERE status = 'done'").await >= n {
@@ -139,13 +137,13 @@ async fn leases_left_running_by_a_dead_process_are_released_at_the_next_start() 
     let workers = weldforce::jobs::start_workers(&state);
     wait_all_done(db, 300).await;
     workers.shutdown(Duration::from_secs(30)).await;
-    let per: Vec<(i64,)> = sqlx::query_as(
-        "SELECT COUNT(r.speed_kmh) FROM measurements m \
-         LEFT JOIN results r ON r.measurement_id = m.measurement_id GROUP BY m.measurement_id",
-    )
-    .fetch_all(db)
-    .await
-    .unwrap();
+    let per: Vec<(i64,)> = db
+        .fetch_all_as(
+            "SELECT COUNT(r.speed_kmh) FROM measurements m \
+             LEFT JOIN results r ON r.measurement_id = m.measurement_id GROUP BY m.measurement_id",
+        )
+        .await
+        .unwrap();
     assert_eq!(per.len(), 300);
     assert!(per.iter().all(|(c,)| *c == RESULTS_PER_MEASUREMENT));
 }
@@ -155,8 +153,9 @@ async fn an_interrupted_task_without_attempts_left_is_failed_at_the_next_start()
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("f.db");
     let (state, _, router) = seeded(&path, 10).await;
-    let job_id: (String,) = sqlx::query_as("SELECT job_id FROM jobs")
-        .fetch_one(&state.db)
+    let job_id: (String,) = state
+        .db
+        .fetch_one_as("SELECT job_id FROM jobs")
         .await
         .unwrap();
     die_holding_leases(state, router, 4).await;
@@ -209,65 +208,8 @@ async fn a_second_state_on_the_same_database_is_refused_until_the_first_is_gone(
     assert!(unlocked.db_lock.is_none() && again.db_lock.is_some());
 }
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-/// A `weldforce serve`, killed (SIGKILL) and reaped when dropped.
-struct Server(Child);
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        if let Ok(None) = self.0.try_wait() {
-            let _ = self.0.kill();
-        }
-        let _ = self.0.wait();
-    }
-}
-
-fn serve_cmd(db: &Path, port: u16, lease_secs: u32) -> Command {
-    let mut c = Command::new(BIN);
-    c.args(["serve", "--listen", &format!("127.0.0.1:{port}")])
-        .args(["--workers", "1", "--lease-secs", &lease_secs.to_string()])
-        .arg("--database")
-        .arg(db)
-        .env("RUST_LOG", "warn")
-        .env_remove("WELDFORCE_DATABASE");
-    c
-}
-
 fn serve(db: &Path, port: u16, lease_secs: u32, log: &Path) -> Server {
-    let log = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(log)
-        .unwrap();
-    serve_cmd(db, port, lease_secs)
-        .stdout(Stdio::null())
-        .stderr(log)
-        .spawn()
-        .map(Server)
-        .unwrap()
-}
-
-async fn wait_ready(addr: SocketAddr) {
-    let start = Instant::now();
-    loop {
-        if let Ok(r) = http(addr, "GET", "/readyz", &[], b"").await {
-            if r.status == 200 {
-                return;
-            }
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "server not ready"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    spawn_logged(serve_cmd(db, port, 1, lease_secs), log)
 }
 
 fn sigkill(server: &mut Server) {
@@ -285,7 +227,7 @@ async fn a_second_serve_on_the_same_database_is_refused_with_a_clear_message() {
     let mut first = serve(&db, port, 30, &log);
     wait_ready(addr).await;
 
-    let out = serve_cmd(&db, free_port(), 30).output().unwrap();
+    let out = serve_cmd(&db, free_port(), 1, 30).output().unwrap();
     assert_eq!(out.status.code(), Some(1), "a runtime error, not usage");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -341,11 +283,13 @@ async fn after_sigkill_a_restart_computes_at_once_instead_of_waiting_for_the_lea
             .unwrap();
         assert_eq!(r.status, 202, "{}", String::from_utf8_lossy(&r.body));
     }
-    let pool = sqlx::sqlite::SqlitePoolOptions::new()
-        .max_connections(1)
-        .connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db))
-        .await
-        .unwrap();
+    let pool = Db::from(
+        sqlx::sqlite::SqlitePoolOptions::new()
+            .max_connections(1)
+            .connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db))
+            .await
+            .unwrap(),
+    );
     // Kill it while it holds leases.
     let start = Instant::now();
     loop {
@@ -450,14 +394,15 @@ async fn uploads_and_a_parameter_change_during_computation_end_with_results_exac
     workers.shutdown(Duration::from_secs(30)).await;
 
     // Every measurement: 12 results, at the new line speed, none left at the old one.
-    let rows: Vec<(i64, i64, i64)> = sqlx::query_as(
-        "SELECT COUNT(r.speed_kmh), COUNT(DISTINCT r.speed_kmh || r.direction), \
-         COALESCE(SUM(r.speed_kmh = 100), 0) FROM measurements m \
-         LEFT JOIN results r ON r.measurement_id = m.measurement_id GROUP BY m.measurement_id",
-    )
-    .fetch_all(&db)
-    .await
-    .unwrap();
+    let rows: Vec<(i64, i64, i64)> = db
+        .fetch_all_as(
+            "SELECT COUNT(r.speed_kmh), COUNT(DISTINCT CAST(r.speed_kmh AS TEXT) || r.direction), \
+             CAST(COALESCE(SUM(CASE WHEN r.speed_kmh = 100 THEN 1 ELSE 0 END), 0) AS BIGINT) \
+             FROM measurements m \
+             LEFT JOIN results r ON r.measurement_id = m.measurement_id GROUP BY m.measurement_id",
+        )
+        .await
+        .unwrap();
     assert_eq!(rows.len() as i64, n);
     for r in &rows {
         assert_eq!(
@@ -475,34 +420,33 @@ async fn uploads_and_a_parameter_change_during_computation_end_with_results_exac
         n
     );
     // Every job finished with all of its tasks counted once.
-    let jobs: Vec<(String, i64, i64, i64)> =
-        sqlx::query_as("SELECT status, total, done, failed FROM jobs")
-            .fetch_all(&db)
-            .await
-            .unwrap();
+    let jobs: Vec<(String, i64, i64, i64)> = db
+        .fetch_all_as("SELECT status, total, done, failed FROM jobs")
+        .await
+        .unwrap();
     for j in &jobs {
         assert_eq!((j.0.as_str(), j.2, j.3), ("succeeded", j.1, 0), "{j:?}");
     }
 
     // The compact form written from memory is the one derived from the stored rows.
-    let read = |db: SqlitePool| async move {
-        let v: Vec<(String, Vec<u8>, f64)> = sqlx::query_as(
-            "SELECT measurement_id, forces, max_abs_inclination_mrad FROM measurement_forces \
-             ORDER BY measurement_id",
-        )
-        .fetch_all(&db)
-        .await
-        .unwrap();
+    let read = |db: Db| async move {
+        let v: Vec<(String, Vec<u8>, f64)> = db
+            .fetch_all_as(
+                "SELECT measurement_id, forces, max_abs_inclination_mrad FROM measurement_forces \
+                 ORDER BY measurement_id",
+            )
+            .await
+            .unwrap();
         v
     };
     let written = read(db.clone()).await;
     assert_eq!(written.len() as i64, n);
     let ids: Vec<String> = written.iter().map(|r| r.0.clone()).collect();
-    let mut conn = db.acquire().await.unwrap();
-    weldforce::store::population::write_compact_forces(&mut conn, ids.iter().map(String::as_str))
+    let mut tx = weldforce::store::begin_write(&db).await.unwrap();
+    weldforce::store::population::write_compact_forces(&mut tx, ids.iter().map(String::as_str))
         .await
         .unwrap();
-    drop(conn);
+    tx.commit().await.unwrap();
     assert!(
         written == read(db.clone()).await,
         "compact forces differ from the rows"

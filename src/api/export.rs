@@ -19,6 +19,7 @@ use crate::model::ContactModel;
 use crate::store::views::{
     export_page, unknown_sections, ExportCursor, ExportMeasurement, ExportResult, ExportScope,
 };
+use crate::store::Db;
 use axum::body::{Body, Bytes};
 use axum::extract::State;
 use axum::http::{header, HeaderValue};
@@ -26,7 +27,6 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
 use serde::Serialize;
-use sqlx::SqlitePool;
 use std::collections::HashMap;
 use std::fmt::Write as _;
 
@@ -443,7 +443,7 @@ enum Phase {
 }
 
 struct StreamState {
-    pool: SqlitePool,
+    pool: Db,
     q: ExportQuery,
     format: Format,
     cursor: ExportCursor,
@@ -503,7 +503,7 @@ fn format_rows(
 
 /// The body: header (or `[`), then a chunk per page, then the closing `]`.
 fn stream(
-    pool: SqlitePool,
+    pool: Db,
     q: ExportQuery,
     format: Format,
 ) -> impl futures_util::Stream<Item = Result<Bytes, std::io::Error>> + Send {

@@ -81,7 +81,7 @@ pub async fn get_one(
     // One read transaction: the metadata, the task state and the results of one snapshot
     // (never "queued" next to results a worker committed in between).
     let mut tx = state.db.begin().await?;
-    let meta = measurements::get_meta(&mut *tx, &measurement_id)
+    let meta = measurements::get_meta(&mut tx, &measurement_id)
         .await?
         .ok_or_else(|| {
             AppError::not_found(format!(
@@ -89,9 +89,9 @@ pub async fn get_one(
                 clip(&measurement_id)
             ))
         })?;
-    let task = queue::latest_task(&mut *tx, &measurement_id).await?;
-    let results = results::for_measurement(&mut *tx, &measurement_id).await?;
-    let section = sections::get(&mut *tx, &meta.section_id).await?;
+    let task = queue::latest_task(&mut tx, &measurement_id).await?;
+    let results = results::for_measurement(&mut tx, &measurement_id).await?;
+    let section = sections::get(&mut tx, &meta.section_id).await?;
     tx.commit().await?;
     let level = section.and_then(|section| {
         let daf = results

@@ -70,8 +70,8 @@ pub const DEFAULT_CACHE_MB: u64 = 256;
 pub struct ServiceConfig {
     /// Address to listen on.
     pub listen: SocketAddr,
-    /// SQLite database file.
-    pub database: PathBuf,
+    /// The database: an SQLite file or a PostgreSQL URL.
+    pub database: crate::store::Database,
     /// Computation threads (the bounded CPU pool), default: the number of cores.
     pub workers: usize,
     /// Speeds computed for every weld (km/h), besides the section's line speed.
@@ -104,7 +104,7 @@ impl Default for ServiceConfig {
     fn default() -> Self {
         Self {
             listen: SocketAddr::from(([127, 0, 0, 1], 8080)),
-            database: PathBuf::from("weldforce.db"),
+            database: crate::store::Database::Sqlite(PathBuf::from("weldforce.db")),
             workers: std::thread::available_parallelism()
                 .map(|n| n.get())
                 .unwrap_or(2),

@@ -196,21 +196,34 @@ impl AppError {
 impl From<sqlx::Error> for AppError {
     fn from(e: sqlx::Error) -> Self {
         match e {
-            sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed => {
+            // The pool could not hand out a connection in time, or the server went away.
+            sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed | sqlx::Error::Io(_) => {
                 AppError::Unavailable(format!("database unavailable: {e}"))
             }
-            // SQLITE_BUSY / SQLITE_LOCKED (and their extended codes) after the busy timeout:
-            // the database is overloaded, not broken; the client may retry.
-            sqlx::Error::Database(ref d)
-                if d.code()
-                    .and_then(|c| c.parse::<i64>().ok())
-                    .is_some_and(|c| matches!(c & 0xff, 5 | 6)) =>
-            {
+            sqlx::Error::Database(ref d) if transient(d.as_ref()) => {
                 AppError::Unavailable(format!("the database is busy, retry later: {e}"))
             }
             other => AppError::Internal(format!("database: {other}")),
         }
     }
+}
+
+/// True for a database error that says "overloaded, retry", not "broken": SQLite's
+/// SQLITE_BUSY / SQLITE_LOCKED (and their extended codes) after the busy timeout; on
+/// PostgreSQL a serialization failure or deadlock (40001, 40P01), a lock not available
+/// (55P03), a cancelled statement (57014: the statement timeout), too many connections
+/// (53300) or a server shutting down (57P01–57P03).
+fn transient(d: &dyn sqlx::error::DatabaseError) -> bool {
+    let Some(code) = d.code() else {
+        return false;
+    };
+    if d.try_downcast_ref::<sqlx::sqlite::SqliteError>().is_some() {
+        return code.parse::<i64>().is_ok_and(|c| matches!(c & 0xff, 5 | 6));
+    }
+    matches!(
+        code.as_ref(),
+        "40001" | "40P01" | "55P03" | "57014" | "53300" | "57P01" | "57P02" | "57P03"
+    )
 }
 
 impl From<crate::store::StoreError> for AppError {

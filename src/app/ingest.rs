@@ -137,8 +137,41 @@ async fn store_batch(
         .iter()
         .map(|(_, m)| m.measurement_id.as_str())
         .collect();
+    // PostgreSQL: another instance may store one of these ids between our look-up and our
+    // insert (SQLite serialises writers, so it cannot). Its commit makes our insert fail with
+    // a unique violation; the next attempt sees the row and answers as for any stored id.
+    let mut attempt = 0;
+    let (job_id, fresh, duplicate_ids) = loop {
+        attempt += 1;
+        match write_batch(state, section_id, &unique, &ids).await {
+            Err(e) if attempt < 3 && unique_violation(&e) => continue,
+            other => break other??,
+        }
+    };
+    state.metrics.add_ingested(fresh.len() as u64);
+    if !fresh.is_empty() {
+        state.queue_notify.notify_waiters();
+    }
+    Ok(IngestAccepted {
+        job_id,
+        section_id: section_id.to_string(),
+        accepted_ids: ids.iter().map(|s| s.to_string()).collect(),
+        created: fresh.len(),
+        duplicate_ids,
+    })
+}
+
+/// The transaction of [`store_batch`]: looks up the stored ids, refuses conflicts, inserts the
+/// new measurements and their job. Returns (job id, new measurements, ids already stored),
+/// or the 409 of ids stored with other content.
+async fn write_batch<'a>(
+    state: &AppState,
+    section_id: &str,
+    unique: &[(Origin, &'a NewMeasurement)],
+    ids: &[&str],
+) -> Result<Result<Batch<'a>, AppError>, crate::store::StoreError> {
     let mut tx = begin_write(&state.db).await?;
-    let existing = measurements::existing_hashes(&mut tx, &ids).await?;
+    let existing = measurements::existing_hashes(&mut tx, ids).await?;
     let mut conflicts = Vec::new();
     let mut fresh: Vec<&NewMeasurement> = Vec::new();
     let mut duplicate_ids = Vec::new();
@@ -157,27 +190,25 @@ async fn store_batch(
     }
     if !conflicts.is_empty() {
         tx.rollback().await?;
-        return Err(AppError::conflict(
+        return Ok(Err(AppError::conflict(
             format!(
                 "{} measurement id(s) already stored with other content; nothing was stored",
                 conflicts.len()
             ),
             conflicts,
-        ));
+        )));
     }
     measurements::insert_many(&mut tx, &fresh, &now_text()).await?;
     let fresh_ids: Vec<&str> = fresh.iter().map(|m| m.measurement_id.as_str()).collect();
     let job_id = queue::create_job(&mut tx, JobKind::Ingest, section_id, &fresh_ids).await?;
     tx.commit().await?;
-    state.metrics.add_ingested(fresh.len() as u64);
-    if !fresh.is_empty() {
-        state.queue_notify.notify_waiters();
-    }
-    Ok(IngestAccepted {
-        job_id,
-        section_id: section_id.to_string(),
-        accepted_ids: ids.iter().map(|s| s.to_string()).collect(),
-        created: fresh.len(),
-        duplicate_ids,
-    })
+    Ok(Ok((job_id, fresh, duplicate_ids)))
+}
+
+/// What [`write_batch`] stored: (job id, new measurements, ids already stored).
+type Batch<'a> = (String, Vec<&'a NewMeasurement>, Vec<String>);
+
+/// True for a unique violation (SQLSTATE 23505 on PostgreSQL).
+fn unique_violation(e: &crate::store::StoreError) -> bool {
+    matches!(e, crate::store::StoreError::Db(sqlx::Error::Database(d)) if d.is_unique_violation())
 }

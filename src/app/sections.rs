@@ -449,7 +449,7 @@ pub async fn create(state: &AppState, body: SectionCreate) -> Result<Section, Ap
     let fingerprint =
         super::staleness::expected_fingerprint(state, &section.params(), section.contact_model);
     let mut tx = begin_write(&state.db).await?;
-    if !sections::insert(&mut *tx, &section).await? {
+    if !sections::insert(&mut tx, &section).await? {
         tx.rollback().await?;
         return Err(AppError::conflict(
             format!("section '{}' already exists", section.section_id),
@@ -540,7 +540,7 @@ pub async fn patch(
     let mut tx = begin_write(&state.db).await?;
     // The change was computed from `original` outside the write lock (the trial computation
     // must not hold it): if another PATCH committed meanwhile, refuse rather than lose it.
-    if sections::get(&mut *tx, section_id).await?.as_ref() != Some(&original) {
+    if sections::get(&mut tx, section_id).await?.as_ref() != Some(&original) {
         tx.rollback().await?;
         return Err(AppError::conflict(
             format!(

@@ -67,7 +67,7 @@ pub async fn requeue_stale(state: &AppState) -> Result<StaleRequeue, StoreError>
     let mut tx = begin_write(&state.db).await?;
     let mut out = StaleRequeue::default();
     for (section_id, stored) in staleness::section_fingerprints(&mut tx).await? {
-        let section = match sections::get(&mut *tx, &section_id).await {
+        let section = match sections::get(&mut tx, &section_id).await {
             Ok(Some(s)) => s,
             Ok(None) => continue,
             // A section whose parameters cannot be read keeps its fingerprint: its

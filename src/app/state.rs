@@ -4,19 +4,17 @@
 use super::caches::StatisticsCache;
 use super::config::{AuthSettings, ServiceConfig};
 use super::metrics::Metrics;
-use super::sign_in::{SignInCodes, MAX_PENDING_SIGN_IN_CODES};
 use crate::jobs::Compute;
 use crate::store::tokens::Scope;
-use sqlx::SqlitePool;
-use std::path::Path;
+use crate::store::Db;
 use std::sync::Arc;
 use tokio::sync::{Notify, Semaphore};
 
 /// Everything a handler needs; cheap to clone.
 #[derive(Debug, Clone)]
 pub struct AppState {
-    /// The SQLite pool.
-    pub db: SqlitePool,
+    /// The database (SQLite or PostgreSQL pool).
+    pub db: Db,
     /// Service configuration.
     pub config: Arc<ServiceConfig>,
     /// The bounded CPU pool and the engine cache (one engine per parameter set).
@@ -25,8 +23,6 @@ pub struct AppState {
     pub metrics: Arc<Metrics>,
     /// Statistics answers and the network's γ, shared by the API and the dashboard.
     pub statistics_cache: Arc<StatisticsCache>,
-    /// Pending one-time sign-in codes of the dashboard (bounded, expiring, hashed).
-    pub sign_in_codes: Arc<SignInCodes>,
     /// Authentication settings.
     pub auth: AuthSettings,
     /// Woken when new tasks are queued, so idle workers claim at once.
@@ -36,8 +32,9 @@ pub struct AppState {
     pub parse_permits: Arc<Semaphore>,
     /// Uploads in flight at once (`edge.max_uploads`); beyond, 503 before the body is read.
     pub upload_permits: Arc<Semaphore>,
-    /// This process's exclusive hold of the database (taken by [`AppState::new`]; `None`
-    /// over a pool from [`AppState::with_pool`]). Released when the last clone is dropped.
+    /// This process's exclusive hold of an SQLite database (taken by [`AppState::new`];
+    /// `None` on PostgreSQL, which many instances share, and over a pool from
+    /// [`AppState::with_pool`]). Released when the last clone is dropped.
     pub db_lock: Option<Arc<crate::store::DbLock>>,
 }
 
@@ -54,19 +51,24 @@ impl AppState {
     /// recomputation of results made by another model ([`super::staleness::requeue_stale`]).
     /// Workers are not started: see [`crate::jobs::start_workers`].
     pub async fn new(config: ServiceConfig) -> Result<Self, crate::store::StoreError> {
-        // Only one process may serve a database: the lock is taken before anything is
-        // opened, and a second `serve` on the same file fails here with StoreError::Locked.
-        let lock = crate::store::DbLock::acquire(&config.database)?;
-        // Readers and writers share the pool; writers serialise on BEGIN IMMEDIATE.
+        // Only one process may serve an SQLite database: the lock is taken before anything
+        // is opened, and a second `serve` on the same file fails here with
+        // StoreError::Locked. PostgreSQL is shared by any number of instances.
+        let lock = match config.database.sqlite_path() {
+            Some(path) => Some(crate::store::DbLock::acquire(path)?),
+            None => None,
+        };
+        // Readers and writers share the pool; on SQLite writers serialise on BEGIN IMMEDIATE.
         let db = crate::store::open(&config.database, 8).await?;
-        // Under the lock every task still `running` belongs to a dead process: compute it
-        // again now rather than after its lease.
+        // SQLite, under the lock: every task still `running` belongs to a dead process, so it
+        // is computed again now rather than after its lease. PostgreSQL: only expired leases
+        // (another instance may hold the others).
         let (requeued, failed) = crate::store::queue::recover(&db, config.max_attempts).await?;
         if requeued + failed > 0 {
             tracing::warn!(requeued, failed, "tasks of an earlier process recovered");
         }
         let mut state = Self::with_pool(db, config);
-        state.db_lock = Some(Arc::new(lock));
+        state.db_lock = lock.map(Arc::new);
         // This binary's model may differ from the one that wrote the results (a new engine
         // version, another smoothing or QI table): mark them stale and queue them again.
         super::staleness::requeue_stale(&state).await?;
@@ -74,7 +76,8 @@ impl AppState {
     }
 
     /// Builds the state over an open, migrated pool.
-    pub fn with_pool(db: SqlitePool, config: ServiceConfig) -> Self {
+    pub fn with_pool(db: impl Into<Db>, config: ServiceConfig) -> Self {
+        let db = db.into();
         let cache_bytes = config.cache_mb.saturating_mul(1 << 20);
         let compute = Arc::new(Compute::with_options(
             crate::jobs::ComputeOptions {
@@ -95,7 +98,6 @@ impl AppState {
             compute,
             metrics: Arc::new(Metrics::default()),
             statistics_cache: Arc::new(StatisticsCache::new(cache_bytes / 8)),
-            sign_in_codes: Arc::new(SignInCodes::new(MAX_PENDING_SIGN_IN_CODES)),
             queue_notify: Arc::new(Notify::new()),
             parse_permits,
             upload_permits,
@@ -126,17 +128,19 @@ impl From<&AppState> for crate::jobs::WorkerContext {
 
 /// For tests in any file: a state over a fresh migrated database at `db_path`
 /// (default configuration, 2 compute threads, no workers running).
-pub async fn test_state(db_path: &Path) -> Result<AppState, crate::store::StoreError> {
+pub async fn test_state(
+    db_path: impl Into<crate::store::Database>,
+) -> Result<AppState, crate::store::StoreError> {
     test_state_with(db_path, |_| {}).await
 }
 
 /// Like [`test_state`], with the configuration adjusted by `adjust` first.
 pub async fn test_state_with(
-    db_path: &Path,
+    db_path: impl Into<crate::store::Database>,
     adjust: impl FnOnce(&mut ServiceConfig),
 ) -> Result<AppState, crate::store::StoreError> {
     let mut config = ServiceConfig {
-        database: db_path.to_path_buf(),
+        database: db_path.into(),
         workers: 2,
         ..ServiceConfig::default()
     };

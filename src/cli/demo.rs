@@ -10,6 +10,7 @@ use super::serve::{bind, link_addr, serve_until_signal};
 use super::CliError;
 use crate::app::{AppState, ServiceConfig};
 use crate::store::tokens::{self, Scope};
+use crate::store::Database;
 use crate::synth::{self, NetworkConfig, SynthMeasurement};
 use axum::body::Body;
 use axum::http::{header, Method, Request, StatusCode};
@@ -35,9 +36,9 @@ pub struct DemoArgs {
     )]
     pub listen: String,
     /// SQLite database file to create; it must not exist yet (default: a new file in the
-    /// system's temporary directory).
-    #[arg(long, env = "WELDFORCE_DATABASE", value_name = "PATH")]
-    pub database: Option<PathBuf>,
+    /// system's temporary directory). Or a postgres:// URL of an empty database.
+    #[arg(long, env = "WELDFORCE_DATABASE", value_name = "PATH|URL")]
+    pub database: Option<Database>,
     /// Welds per track section (5 sections; about 15 % are measured twice).
     #[arg(long, default_value_t = 500, value_name = "N")]
     pub welds_per_section: usize,
@@ -189,9 +190,11 @@ async fn demo(args: DemoArgs, config: ServiceConfig) -> Result<(), CliError> {
     if owned_db {
         // A database the demo chose itself is not kept (pass --database to keep one), and
         // one left by a failed start would only fill the temporary directory.
-        remove_database(&db_path);
-        if result.is_ok() {
-            eprintln!("removed the demo database {}", db_path.display());
+        if let Some(path) = db_path.sqlite_path() {
+            remove_database(path);
+            if result.is_ok() {
+                eprintln!("removed the demo database {}", path.display());
+            }
         }
     }
     result
@@ -208,7 +211,18 @@ async fn seed_and_serve(
     let state = AppState::new(config)
         .await
         .map_err(|e| CliError::Runtime(format!("cannot create the database: {e}")))?;
-    let served = run_demo(args, &state, listener, addr, &db_path).await;
+    // The demo never mixes with real data: a PostgreSQL database must hold no section yet
+    // (an SQLite file was checked before it was created).
+    let served = match crate::store::sections::list(&state.db, 1, 0).await {
+        Ok(existing) if existing.is_empty() => {
+            run_demo(args, &state, listener, addr, &db_path).await
+        }
+        Ok(_) => Err(CliError::Usage(format!(
+            "database {db_path} holds sections already; the demo seeds a fresh database: \
+             pass an empty one"
+        ))),
+        Err(e) => Err(CliError::Runtime(format!("cannot read the database: {e}"))),
+    };
     state.db.close().await;
     served
 }
@@ -219,7 +233,7 @@ async fn run_demo(
     state: &AppState,
     listener: tokio::net::TcpListener,
     addr: SocketAddr,
-    db_path: &Path,
+    db_path: &Database,
 ) -> Result<(), CliError> {
     let (admin, _) = tokens::create(&state.db, Scope::Admin, "demo seeding")
         .await
@@ -234,13 +248,15 @@ async fn run_demo(
         ..NetworkConfig::default()
     };
     let (n_sections, n_meas) = seed(&app, &admin, &net_cfg).await?;
-    let link = crate::dashboard::one_time_link(state, &read, LINK_TTL);
+    let link = crate::dashboard::one_time_link(state, &read, LINK_TTL)
+        .await
+        .map_err(|e| CliError::Runtime(format!("cannot make a sign-in link: {e}")))?;
     // The link first: it is what a newcomer came for (request logs are quiet, see init_logging).
     println!("open the dashboard (one-time sign-in link, valid 24 h): http://{addr}{link}");
     println!(
         "weldforce demo: {n_sections} track sections, {} welds, {n_meas} measurements seeded into {}",
         n_sections * args.welds_per_section,
-        db_path.display()
+        db_path
     );
     println!("dashboard: http://{addr}/dashboard");
     println!("read token: {read}");
@@ -293,11 +309,13 @@ pub fn run(args: DemoArgs) -> Result<(), CliError> {
         )));
     }
     let database = match &args.database {
-        Some(p) => {
-            check_fresh(p)?;
-            p.clone()
+        Some(d) => {
+            if let Some(p) = d.sqlite_path() {
+                check_fresh(p)?;
+            }
+            d.clone()
         }
-        None => fresh_temp_path(),
+        None => Database::Sqlite(fresh_temp_path()),
     };
     let config = ServiceConfig {
         listen,

@@ -7,8 +7,8 @@ use crate::geometry::{check_smoothing, QiTable};
 use crate::http::server::{self, EdgeLimits};
 use crate::model::ContactChoice;
 use crate::stats::{LevelBasis, LevelScheme};
+use crate::store::Database;
 use std::net::SocketAddr;
-use std::path::PathBuf;
 use std::time::Duration;
 
 /// Arguments of `weldforce serve`.
@@ -22,14 +22,15 @@ pub struct ServeArgs {
         value_name = "ADDR:PORT"
     )]
     pub listen: String,
-    /// SQLite database file; created and migrated on start.
+    /// SQLite database file (created if missing), or a postgres:// URL of a database that
+    /// several instances share; migrated on start.
     #[arg(
         long,
         env = "WELDFORCE_DATABASE",
         default_value = "weldforce.db",
-        value_name = "PATH"
+        value_name = "PATH|URL"
     )]
-    pub database: PathBuf,
+    pub database: Database,
     /// Computation threads (default: the number of cores).
     #[arg(long, env = "WELDFORCE_WORKERS", value_name = "N")]
     pub workers: Option<usize>,
@@ -369,7 +370,7 @@ pub async fn serve(config: ServiceConfig) -> Result<(), CliError> {
         .await
         .map_err(|e| CliError::Runtime(format!("cannot open the database: {e}")))?;
     let workers = crate::jobs::start_workers(&state);
-    tracing::info!(%addr, database = %state.config.database.display(), workers = state.config.workers, "weldforce serving");
+    tracing::info!(%addr, database = %state.config.database, backend = state.db.backend(), workers = state.config.workers, "weldforce serving");
     // The real port (also with --listen …:0), and where a person starts: the dashboard.
     println!(
         "weldforce serve: listening on http://{addr}, dashboard http://{}/dashboard",

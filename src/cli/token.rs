@@ -2,7 +2,7 @@
 
 use super::CliError;
 use crate::store::tokens::{self, Scope};
-use std::path::PathBuf;
+use crate::store::Database;
 
 /// Arguments of `weldforce token`.
 #[derive(Debug, clap::Args)]
@@ -23,45 +23,45 @@ pub enum TokenAction {
         /// A name to recognise it by ("trolley 7").
         #[arg(long, default_value = "")]
         name: String,
-        /// SQLite database file.
+        /// SQLite database file, or a postgres:// URL.
         #[arg(
             long,
             env = "WELDFORCE_DATABASE",
             default_value = "weldforce.db",
-            value_name = "PATH"
+            value_name = "PATH|URL"
         )]
-        database: PathBuf,
+        database: Database,
     },
     /// List tokens (id, scope, name, created, revoked), tab-separated.
     List {
-        /// SQLite database file.
+        /// SQLite database file, or a postgres:// URL.
         #[arg(
             long,
             env = "WELDFORCE_DATABASE",
             default_value = "weldforce.db",
-            value_name = "PATH"
+            value_name = "PATH|URL"
         )]
-        database: PathBuf,
+        database: Database,
     },
     /// Revoke a token by its id (the part after `wf_`, before the second `_`).
     Revoke {
         /// The token id.
         token_id: String,
-        /// SQLite database file.
+        /// SQLite database file, or a postgres:// URL.
         #[arg(
             long,
             env = "WELDFORCE_DATABASE",
             default_value = "weldforce.db",
-            value_name = "PATH"
+            value_name = "PATH|URL"
         )]
-        database: PathBuf,
+        database: Database,
     },
 }
 
-async fn open(path: &std::path::Path) -> Result<sqlx::SqlitePool, CliError> {
-    crate::store::open(path, 1)
+async fn open(database: &Database) -> Result<crate::store::Db, CliError> {
+    crate::store::open(database, 1)
         .await
-        .map_err(|e| CliError::Runtime(format!("cannot open {}: {e}", path.display())))
+        .map_err(|e| CliError::Runtime(format!("cannot open {database}: {e}")))
 }
 
 async fn run_async(action: TokenAction) -> Result<(), CliError> {

@@ -35,7 +35,7 @@ use std::time::Duration;
 /// Lifetime of a dashboard session and its cookie (12 h): long enough for a working day.
 pub const SESSION_TTL: Duration = Duration::from_secs(12 * 3600);
 
-pub use crate::app::sign_in::MAX_PENDING_SIGN_IN_CODES;
+pub use crate::store::sign_in_codes::MAX_PENDING as MAX_PENDING_SIGN_IN_CODES;
 
 /// Routes of the dashboard pages, its assets, the sign-in flow and `/` (a redirect here).
 pub fn routes() -> Router<AppState> {
@@ -219,8 +219,14 @@ fn has_token_cookie(headers: &HeaderMap) -> bool {
         .any(|kv| kv.trim().starts_with(&format!("{TOKEN_COOKIE}=")))
 }
 
-/// Registers a one-time sign-in code for `token`, valid for `ttl` in this service; the path
-/// `/dashboard/sign-in/{code}` then signs a browser in once. Returns that path.
-pub fn one_time_link(state: &AppState, token: &str, ttl: Duration) -> String {
-    format!("{BASE}/sign-in/{}", state.sign_in_codes.issue(token, ttl))
+/// Registers a one-time sign-in code for `token`, valid for `ttl` in every instance on this
+/// database; the path `/dashboard/sign-in/{code}` then signs a browser in once. Returns that
+/// path.
+pub async fn one_time_link(
+    state: &AppState,
+    token: &str,
+    ttl: Duration,
+) -> Result<String, crate::store::StoreError> {
+    let code = crate::app::sign_in::issue(state, token, ttl).await?;
+    Ok(format!("{BASE}/sign-in/{code}"))
 }

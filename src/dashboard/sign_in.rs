@@ -249,8 +249,9 @@ pub(super) async fn sign_in_link(
     headers: HeaderMap,
     Path(code): Path<String>,
 ) -> Response {
-    match state.sign_in_codes.redeem(&code) {
-        Some(token_id) => {
+    match crate::app::sign_in::redeem(&state, &code).await {
+        Err(e) => PageError::from(e).into_response(),
+        Ok(Some(token_id)) => {
             // The token may have been revoked since the link was made.
             match tokens::active_by_id(&state.db, &token_id).await {
                 Ok(Some(info)) if info.scope.allows(Scope::Read) => {

@@ -11,7 +11,7 @@ mod worker;
 
 pub use worker::{start_workers, WorkerHandle};
 
-use sqlx::SqlitePool;
+use crate::store::Db;
 use tokio::sync::Notify;
 
 use crate::analysis::{AnalysisConfig, AnalysisError, WeldAnalysis};
@@ -50,8 +50,8 @@ pub type ComputationObserver = Arc<dyn Fn(f64, bool) + Send + Sync>;
 /// application state).
 #[derive(Clone)]
 pub struct WorkerContext {
-    /// The SQLite pool (the writer task opens its own connection with the same options).
-    pub db: SqlitePool,
+    /// The database (the writer task opens its own connection with the same options).
+    pub db: Db,
     /// The compute pool and the engine cache.
     pub compute: Arc<Compute>,
     /// Woken when new tasks are queued, so idle workers claim at once.

@@ -18,8 +18,8 @@ use crate::analysis::model_fingerprint;
 use crate::geometry::Profile;
 use crate::store::measurements::{self, ComputeInput};
 use crate::store::results::Computed;
+use crate::store::Conn;
 use crate::store::StoreError;
-use sqlx::{Connection, SqliteConnection};
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, oneshot, watch};
@@ -97,6 +97,7 @@ pub fn start_workers(context: impl Into<WorkerContext>) -> WorkerHandle {
         )));
     }
     drop(writer_tx);
+    loops.push(tokio::spawn(queue_listener(state.clone(), stop_rx.clone())));
     loops.push(tokio::spawn(reaper(state.clone(), stop_rx)));
     WorkerHandle {
         stop,
@@ -104,6 +105,34 @@ pub fn start_workers(context: impl Into<WorkerContext>) -> WorkerHandle {
         writer,
         owner_prefix,
         state: state.clone(),
+    }
+}
+
+/// PostgreSQL: wakes this instance's idle workers when any instance queues tasks (LISTEN;
+/// see [`queue::QueueListener`]), so that a second instance starts on an upload at once
+/// rather than at its next poll. Ends at once on SQLite.
+async fn queue_listener(state: WorkerContext, mut stop: watch::Receiver<bool>) {
+    loop {
+        match queue::QueueListener::connect(&state.db).await {
+            Ok(None) => return,
+            Ok(Some(mut listener)) => loop {
+                tokio::select! {
+                    r = listener.next() => match r {
+                        Ok(()) => state.queue_notify.notify_waiters(),
+                        Err(e) => {
+                            tracing::warn!(error = %e, "queue notifications lost; listening again");
+                            break;
+                        }
+                    },
+                    _ = stop.changed() => return,
+                }
+            },
+            Err(e) => tracing::warn!(error = %e, "cannot listen for queue notifications"),
+        }
+        tokio::select! {
+            _ = tokio::time::sleep(Duration::from_secs(1)) => {}
+            _ = stop.changed() => return,
+        }
     }
 }
 
@@ -218,19 +247,20 @@ impl Writer {
 /// their commits need not wait for the disk: WAL + NORMAL stays consistent after a power
 /// loss and may only lose the latest commits, whose tasks are then still `running` and are
 /// recovered at the next start. Uploads (the data nobody can recompute) keep the pool's FULL.
-async fn connect(state: &WorkerContext) -> Result<SqliteConnection, StoreError> {
+async fn connect(state: &WorkerContext) -> Result<Conn, StoreError> {
     crate::store::queue::connect_worker(&state.db).await
 }
 
 /// Commits the claim loops' writes: whatever is queued when a transaction begins goes into
 /// it, and every request is answered after the commit. Ends when every loop has gone.
 async fn writer(state: WorkerContext, mut rx: mpsc::Receiver<WriteOp>) {
-    let gate = crate::store::write_gate(&state.db);
-    let mut conn: Option<SqliteConnection> = None;
+    // SQLite only: on PostgreSQL uploads and results do not exclude each other.
+    let gate = state.db.sqlite().map(crate::store::write_gate);
+    let mut conn: Option<Conn> = None;
     let mut last_checkpoint = Instant::now();
     while let Some(first) = rx.recv().await {
         // Uploads waiting in `begin_write` go first.
-        if gate.waiting() > 0 {
+        if let Some(gate) = gate.as_ref().filter(|g| g.waiting() > 0) {
             gate.until_idle(MAX_DEFER).await;
         }
         // Gathered after waiting: what arrived meanwhile joins this commit.
@@ -251,7 +281,10 @@ async fn writer(state: WorkerContext, mut rx: mpsc::Receiver<WriteOp>) {
         };
         let r = match c {
             Ok(mut c) => {
-                let turn = gate.turn().await;
+                let turn = match &gate {
+                    Some(g) => Some(g.turn().await),
+                    None => None,
+                };
                 let r = commit(&mut c, &ops, state.settings.max_attempts).await;
                 drop(turn);
                 // A connection that failed may be broken: the next batch opens a new one.
@@ -303,11 +336,11 @@ type Answer = Vec<Claimed>;
 /// Runs `ops` in one transaction: every chunk's outcomes together, then the claims and
 /// lease extensions.
 async fn commit(
-    conn: &mut SqliteConnection,
+    conn: &mut Conn,
     ops: &[WriteOp],
     max_attempts: u32,
 ) -> Result<Vec<Answer>, StoreError> {
-    let mut tx = conn.begin_with("BEGIN IMMEDIATE").await?;
+    let mut tx = conn.begin().await?;
     let chunks: Vec<(&str, &[(Claimed, Outcome)])> = ops
         .iter()
         .filter_map(|op| match op {
@@ -340,7 +373,7 @@ async fn commit(
                 lease_secs,
                 ..
             } => {
-                queue::extend(&mut *tx, owner, task_ids, *lease_secs).await?;
+                queue::extend(&mut tx, owner, task_ids, *lease_secs).await?;
                 Vec::new()
             }
             WriteOp::Finish {

@@ -5,40 +5,40 @@
 //! row decodes straight into the model's types.
 
 use crate::model::{ContactChoice, ContactModel};
-use sqlx::sqlite::{SqliteTypeInfo, SqliteValueRef};
-use sqlx::Sqlite;
 
-impl sqlx::Type<Sqlite> for ContactModel {
-    fn type_info() -> SqliteTypeInfo {
-        <String as sqlx::Type<Sqlite>>::type_info()
-    }
-    fn compatible(ty: &SqliteTypeInfo) -> bool {
-        <String as sqlx::Type<Sqlite>>::compatible(ty)
-    }
-}
+/// Implements `sqlx::Type` and `sqlx::Decode` on every backend for a type stored as its
+/// text form, decoded by `$parse` (a `fn(&str) -> Result<Self, E>`).
+macro_rules! text_column {
+    ($t:ty, $parse:expr) => {
+        impl<DB: sqlx::Database> sqlx::Type<DB> for $t
+        where
+            String: sqlx::Type<DB>,
+        {
+            fn type_info() -> DB::TypeInfo {
+                <String as sqlx::Type<DB>>::type_info()
+            }
+            fn compatible(ty: &DB::TypeInfo) -> bool {
+                <String as sqlx::Type<DB>>::compatible(ty)
+            }
+        }
 
-impl<'r> sqlx::Decode<'r, Sqlite> for ContactModel {
-    fn decode(value: SqliteValueRef<'r>) -> Result<Self, sqlx::error::BoxDynError> {
-        let text = <&str as sqlx::Decode<'r, Sqlite>>::decode(value)?;
-        Ok(text.parse::<ContactModel>()?)
-    }
+        impl<'r, DB: sqlx::Database> sqlx::Decode<'r, DB> for $t
+        where
+            &'r str: sqlx::Decode<'r, DB>,
+        {
+            fn decode(
+                value: <DB as sqlx::Database>::ValueRef<'r>,
+            ) -> Result<Self, sqlx::error::BoxDynError> {
+                let text = <&'r str as sqlx::Decode<'r, DB>>::decode(value)?;
+                Ok($parse(text)?)
+            }
+        }
+    };
 }
+pub(crate) use text_column;
 
-impl sqlx::Type<Sqlite> for ContactChoice {
-    fn type_info() -> SqliteTypeInfo {
-        <String as sqlx::Type<Sqlite>>::type_info()
-    }
-    fn compatible(ty: &SqliteTypeInfo) -> bool {
-        <String as sqlx::Type<Sqlite>>::compatible(ty)
-    }
-}
-
-impl<'r> sqlx::Decode<'r, Sqlite> for ContactChoice {
-    fn decode(value: SqliteValueRef<'r>) -> Result<Self, sqlx::error::BoxDynError> {
-        let text = <&str as sqlx::Decode<'r, Sqlite>>::decode(value)?;
-        Ok(text.parse::<ContactChoice>()?)
-    }
-}
+text_column!(ContactModel, str::parse::<ContactModel>);
+text_column!(ContactChoice, str::parse::<ContactChoice>);
 
 #[cfg(test)]
 mod tests {

@@ -1,14 +1,14 @@
 //! Measurements: immutable trolley records, idempotent by the client's `measurement_id`.
 
+use super::db::{on, Db, Ex};
 use super::{decode_heights, encode_heights, StoreError};
 use crate::geometry::{check_quality, Profile, QualityWarning};
 use crate::model::{ContactChoice, ModelParams, TrackParams, VehicleParams};
 use serde::Serialize;
-use sqlx::sqlite::{SqliteTypeInfo, SqliteValueRef};
-use sqlx::{QueryBuilder, Sqlite, SqliteConnection, SqlitePool};
+use sqlx::QueryBuilder;
 use std::collections::HashMap;
 
-/// SQLite's default limit on bound variables is 32766; stay well below it.
+/// SQLite's default limit on bound variables is 32766 (PostgreSQL's 65535); stay well below it.
 const IN_CHUNK: usize = 500;
 /// Rows per multi-row INSERT (15 columns each).
 const INSERT_CHUNK: usize = 200;
@@ -58,21 +58,8 @@ impl std::ops::Deref for WarningList {
     }
 }
 
-impl sqlx::Type<Sqlite> for WarningList {
-    fn type_info() -> SqliteTypeInfo {
-        <String as sqlx::Type<Sqlite>>::type_info()
-    }
-    fn compatible(ty: &SqliteTypeInfo) -> bool {
-        <String as sqlx::Type<Sqlite>>::compatible(ty)
-    }
-}
-
-impl<'r> sqlx::Decode<'r, Sqlite> for WarningList {
-    fn decode(value: SqliteValueRef<'r>) -> Result<Self, sqlx::error::BoxDynError> {
-        let text = <&str as sqlx::Decode<'r, Sqlite>>::decode(value)?;
-        Ok(WarningList(serde_json::from_str(text)?))
-    }
-}
+super::contact::text_column!(WarningList, |text: &str| serde_json::from_str(text)
+    .map(WarningList));
 
 /// The stored form of a measurement's warnings: their JSON text.
 fn warnings_json(warnings: &[QualityWarning]) -> Result<String, StoreError> {
@@ -130,85 +117,90 @@ const META_COLUMNS: &str =
     line_speed_kmh, line_speed_qi, computed_at, created_at, warnings, model_fingerprint, \
     (computed_at IS NOT NULL AND EXISTS (SELECT 1 FROM sections s \
       WHERE s.section_id = measurements.section_id AND s.model_fingerprint IS NOT NULL \
-        AND s.model_fingerprint IS NOT measurements.model_fingerprint)) AS stale";
+        AND s.model_fingerprint IS DISTINCT FROM measurements.model_fingerprint)) AS stale";
 
 /// Stored content hashes of those of `ids` that exist.
 pub async fn existing_hashes(
-    conn: &mut SqliteConnection,
+    ex: impl Into<Ex<'_>>,
     ids: &[&str],
 ) -> Result<HashMap<String, String>, StoreError> {
     let mut out = HashMap::new();
-    for chunk in ids.chunks(IN_CHUNK) {
-        let mut qb = QueryBuilder::<Sqlite>::new(
-            "SELECT measurement_id, content_sha256 FROM measurements WHERE measurement_id IN (",
-        );
-        let mut sep = qb.separated(", ");
-        for id in chunk {
-            sep.push_bind(*id);
+    on!(ex, c => {
+        for chunk in ids.chunks(IN_CHUNK) {
+            let mut qb = QueryBuilder::<Backend>::new(
+                "SELECT measurement_id, content_sha256 FROM measurements WHERE measurement_id IN (",
+            );
+            let mut sep = qb.separated(", ");
+            for id in chunk {
+                sep.push_bind(*id);
+            }
+            qb.push(")");
+            let rows: Vec<(String, String)> = qb.build_query_as().fetch_all(&mut *c).await?;
+            out.extend(rows);
         }
-        qb.push(")");
-        let rows: Vec<(String, String)> = qb.build_query_as().fetch_all(&mut *conn).await?;
-        out.extend(rows);
-    }
+    });
     Ok(out)
 }
 
 /// Inserts measurements (all new: the caller checked with [`existing_hashes`] in the same transaction).
 pub async fn insert_many(
-    conn: &mut SqliteConnection,
+    ex: impl Into<Ex<'_>>,
     items: &[&NewMeasurement],
     created_at: &str,
 ) -> Result<(), StoreError> {
-    for chunk in items.chunks(INSERT_CHUNK) {
-        let warnings = chunk
-            .iter()
-            .map(|m| warnings_json(&m.warnings))
-            .collect::<Result<Vec<_>, _>>()?;
-        let mut qb = QueryBuilder::<Sqlite>::new(
-            "INSERT INTO measurements (measurement_id, section_id, weld_id, measured_at, position_km, \
-             rail_side, sample_interval_mm, x0_mm, samples, heights_mm, content_sha256, \
-             max_abs_inclination_mrad, max_abs_inclination_25mm_mrad, created_at, warnings) ",
-        );
-        qb.push_values(chunk.iter().zip(warnings), |mut b, (m, w)| {
-            b.push_bind(m.measurement_id.clone())
-                .push_bind(m.section_id.clone())
-                .push_bind(m.weld_id.clone())
-                .push_bind(m.measured_at.clone())
-                .push_bind(m.position_km)
-                .push_bind(m.rail_side.clone())
-                .push_bind(m.sample_interval_mm)
-                .push_bind(m.x0_mm)
-                .push_bind(m.heights_mm.len() as i64)
-                .push_bind(encode_heights(&m.heights_mm))
-                .push_bind(m.content_sha256.clone())
-                .push_bind(m.max_abs_inclination_mrad)
-                .push_bind(m.max_abs_inclination_25mm_mrad)
-                .push_bind(created_at.to_string())
-                .push_bind(w);
-        });
-        qb.build().execute(&mut *conn).await?;
-    }
+    let warnings = items
+        .iter()
+        .map(|m| warnings_json(&m.warnings))
+        .collect::<Result<Vec<_>, _>>()?;
     // The welds they measured get their current measurement (a newer one replaces it, an
     // older one only counts), in the upload's transaction.
     let keys: Vec<(&str, &str)> = items
         .iter()
         .map(|m| (m.section_id.as_str(), m.weld_id.as_str()))
         .collect();
-    super::welds::refresh_keys(conn, &keys).await?;
+    on!(ex, c => {
+        for (chunk, warnings) in items.chunks(INSERT_CHUNK).zip(warnings.chunks(INSERT_CHUNK)) {
+            let mut qb = QueryBuilder::<Backend>::new(
+                "INSERT INTO measurements (measurement_id, section_id, weld_id, measured_at, \
+                 position_km, rail_side, sample_interval_mm, x0_mm, samples, heights_mm, \
+                 content_sha256, max_abs_inclination_mrad, max_abs_inclination_25mm_mrad, \
+                 created_at, warnings) ",
+            );
+            qb.push_values(chunk.iter().zip(warnings), |mut b, (m, w)| {
+                b.push_bind(m.measurement_id.as_str())
+                    .push_bind(m.section_id.as_str())
+                    .push_bind(m.weld_id.as_str())
+                    .push_bind(m.measured_at.as_str())
+                    .push_bind(m.position_km)
+                    .push_bind(m.rail_side.as_deref())
+                    .push_bind(m.sample_interval_mm)
+                    .push_bind(m.x0_mm)
+                    .push_bind(m.heights_mm.len() as i64)
+                    .push_bind(encode_heights(&m.heights_mm))
+                    .push_bind(m.content_sha256.as_str())
+                    .push_bind(m.max_abs_inclination_mrad)
+                    .push_bind(m.max_abs_inclination_25mm_mrad)
+                    .push_bind(created_at)
+                    .push_bind(w.as_str());
+            });
+            qb.build().execute(&mut *c).await?;
+        }
+        super::welds::refresh_keys(&mut *c, &keys).await?;
+    });
     Ok(())
 }
 
 /// Metadata of one measurement.
-pub async fn get_meta<'e, E: sqlx::Executor<'e, Database = Sqlite>>(
-    db: E,
+pub async fn get_meta(
+    ex: impl Into<Ex<'_>>,
     measurement_id: &str,
 ) -> Result<Option<MeasurementMeta>, StoreError> {
-    Ok(sqlx::query_as(&format!(
-        "SELECT {META_COLUMNS} FROM measurements WHERE measurement_id = ?"
+    Ok(on!(ex, c => sqlx::query_as(&format!(
+        "SELECT {META_COLUMNS} FROM measurements WHERE measurement_id = $1"
     ))
     .bind(measurement_id)
-    .fetch_optional(db)
-    .await?)
+    .fetch_optional(&mut *c)
+    .await?))
 }
 
 /// A measurement's profile and its section's parameters: everything a computation needs.
@@ -267,59 +259,61 @@ impl TryFrom<ComputeRow> for ComputeInput {
 
 /// Profiles and section parameters of the given measurements (those that exist).
 pub async fn load_for_compute(
-    pool: &SqlitePool,
+    ex: impl Into<Ex<'_>>,
     ids: &[String],
 ) -> Result<Vec<Result<ComputeInput, (String, StoreError)>>, StoreError> {
     let mut out = Vec::with_capacity(ids.len());
-    for chunk in ids.chunks(IN_CHUNK) {
-        let mut qb = QueryBuilder::<Sqlite>::new(
-            "SELECT m.measurement_id, m.section_id, m.x0_mm, m.sample_interval_mm, m.heights_mm, \
-             s.line_speed_kmh, s.vehicle, s.track, s.contact_model \
-             FROM measurements m JOIN sections s ON s.section_id = m.section_id \
-             WHERE m.measurement_id IN (",
-        );
-        let mut sep = qb.separated(", ");
-        for id in chunk {
-            sep.push_bind(id.as_str());
+    on!(ex, c => {
+        for chunk in ids.chunks(IN_CHUNK) {
+            let mut qb = QueryBuilder::<Backend>::new(
+                "SELECT m.measurement_id, m.section_id, m.x0_mm, m.sample_interval_mm, \
+                 m.heights_mm, s.line_speed_kmh, s.vehicle, s.track, s.contact_model \
+                 FROM measurements m JOIN sections s ON s.section_id = m.section_id \
+                 WHERE m.measurement_id IN (",
+            );
+            let mut sep = qb.separated(", ");
+            for id in chunk {
+                sep.push_bind(id.as_str());
+            }
+            qb.push(")");
+            let rows: Vec<ComputeRow> = qb.build_query_as().fetch_all(&mut *c).await?;
+            for r in rows {
+                let id = r.measurement_id.clone();
+                out.push(ComputeInput::try_from(r).map_err(|e| (id, e)));
+            }
         }
-        qb.push(")");
-        let rows: Vec<ComputeRow> = qb.build_query_as().fetch_all(pool).await?;
-        for r in rows {
-            let id = r.measurement_id.clone();
-            out.push(ComputeInput::try_from(r).map_err(|e| (id, e)));
-        }
-    }
+    });
     Ok(out)
 }
 
 /// One measurement's profile and section parameters.
 pub async fn load_one_for_compute(
-    pool: &SqlitePool,
+    ex: impl Into<Ex<'_>>,
     measurement_id: &str,
 ) -> Result<Option<ComputeInput>, StoreError> {
-    let row: Option<ComputeRow> = sqlx::query_as(
+    let row: Option<ComputeRow> = on!(ex, c => sqlx::query_as(
         "SELECT m.measurement_id, m.section_id, m.x0_mm, m.sample_interval_mm, m.heights_mm, \
          s.line_speed_kmh, s.vehicle, s.track, s.contact_model \
          FROM measurements m JOIN sections s ON s.section_id = m.section_id \
-         WHERE m.measurement_id = ?",
+         WHERE m.measurement_id = $1",
     )
     .bind(measurement_id)
-    .fetch_optional(pool)
-    .await?;
+    .fetch_optional(&mut *c)
+    .await?);
     row.map(ComputeInput::try_from).transpose()
 }
 
 /// Ids of every measurement of a section.
 pub async fn ids_of_section(
-    conn: &mut SqliteConnection,
+    ex: impl Into<Ex<'_>>,
     section_id: &str,
 ) -> Result<Vec<String>, StoreError> {
-    let rows: Vec<(String,)> = sqlx::query_as(
-        "SELECT measurement_id FROM measurements WHERE section_id = ? ORDER BY rowid",
+    let rows: Vec<(String,)> = on!(ex, c => sqlx::query_as(
+        "SELECT measurement_id FROM measurements WHERE section_id = $1 ORDER BY rowid",
     )
     .bind(section_id)
-    .fetch_all(&mut *conn)
-    .await?;
+    .fetch_all(&mut *c)
+    .await?);
     Ok(rows.into_iter().map(|(id,)| id).collect())
 }
 
@@ -341,19 +335,23 @@ struct UncheckedRow {
 /// Returns how many were checked. Cheap when there is nothing to do (an empty partial
 /// index). A row whose heights cannot be decoded stays "not checked" (logged), never
 /// stops the start-up.
-pub async fn backfill_warnings(pool: &SqlitePool) -> Result<usize, StoreError> {
+pub async fn backfill_warnings(db: &Db) -> Result<usize, StoreError> {
     let mut after = String::new();
     let mut checked = 0;
     loop {
-        let rows: Vec<UncheckedRow> = sqlx::query_as(
-            "SELECT measurement_id, section_id, weld_id, x0_mm, sample_interval_mm, heights_mm \
-             FROM measurements INDEXED BY measurements_unchecked \
-             WHERE warnings IS NULL AND measurement_id > ? ORDER BY measurement_id LIMIT ?",
-        )
-        .bind(&after)
-        .bind(BACKFILL_CHUNK as i64)
-        .fetch_all(pool)
-        .await?;
+        let rows: Vec<UncheckedRow> = on!(db, c => {
+            // The SQLite plan names the partial index; PostgreSQL has no index hints.
+            let hint = if PG { "" } else { " INDEXED BY measurements_unchecked" };
+            sqlx::query_as(&format!(
+                "SELECT measurement_id, section_id, weld_id, x0_mm, sample_interval_mm, heights_mm \
+                 FROM measurements{hint} \
+                 WHERE warnings IS NULL AND measurement_id > $1 ORDER BY measurement_id LIMIT $2"
+            ))
+            .bind(&after)
+            .bind(BACKFILL_CHUNK as i64)
+            .fetch_all(&mut *c)
+            .await?
+        });
         let Some(last) = rows.last() else {
             return Ok(checked);
         };
@@ -379,15 +377,17 @@ pub async fn backfill_warnings(pool: &SqlitePool) -> Result<usize, StoreError> {
             updates.push((&r.measurement_id, warnings_json(&check_quality(&profile))?));
             keys.push((&r.section_id, &r.weld_id));
         }
-        let mut tx = super::begin_write(pool).await?;
-        for (id, w) in &updates {
-            sqlx::query("UPDATE measurements SET warnings = ? WHERE measurement_id = ?")
-                .bind(w)
-                .bind(*id)
-                .execute(&mut *tx)
-                .await?;
-        }
-        super::welds::refresh_keys(&mut tx, &keys).await?;
+        let mut tx = super::begin_write(db).await?;
+        on!(&mut tx, c => {
+            for (id, w) in &updates {
+                sqlx::query("UPDATE measurements SET warnings = $1 WHERE measurement_id = $2")
+                    .bind(w)
+                    .bind(*id)
+                    .execute(&mut *c)
+                    .await?;
+            }
+            super::welds::refresh_keys(&mut *c, &keys).await?;
+        });
         tx.commit().await?;
         checked += updates.len();
     }
@@ -397,6 +397,7 @@ pub async fn backfill_warnings(pool: &SqlitePool) -> Result<usize, StoreError> {
 mod tests {
     use super::*;
     use crate::geometry::WarningCode;
+    use sqlx::SqlitePool;
 
     #[tokio::test]
     async fn warnings_read_back_as_stored_and_null_as_not_checked() {

@@ -1,20 +1,27 @@
-//! SQLite storage: opening and migrating the database, and the queries of each table group.
+//! Storage on SQLite (the embedded default) or PostgreSQL: opening and migrating the
+//! database, and the queries of each table group, each written once for both ([`db::on`]).
 //!
-//! The schema is documented at the top of `migrations/0001_init.sql`; column names equal
-//! the JSON field names of the API. Runtime-checked `sqlx::query*` only (no `query!` macros).
+//! The schema is documented at the top of `migrations/0001_init.sql` (PostgreSQL:
+//! `migrations/postgres/`); column names equal the JSON field names of the API.
+//! Runtime-checked `sqlx::query*` only (no `query!` macros).
 
 mod contact;
+pub mod db;
 pub mod measurements;
 pub mod population;
 pub mod queue;
 pub mod results;
 pub mod sections;
 pub mod sessions;
+pub mod sign_in_codes;
 pub mod staleness;
+pub mod test_postgres;
 pub mod tokens;
 pub mod views;
 pub mod welds;
 
+pub use db::{Conn, Database, Db, Ex, Tx};
+use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::SqlitePool;
 use std::collections::HashMap;
@@ -25,8 +32,13 @@ use std::time::Duration;
 use time::format_description::well_known::Rfc3339;
 use time::OffsetDateTime;
 
-/// The embedded migrations of `migrations/`.
+/// The embedded SQLite migrations of `migrations/`.
 pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations");
+
+/// The embedded PostgreSQL migrations of `migrations/postgres/`. Two folders rather than one
+/// common subset: the types differ (BYTEA, DOUBLE PRECISION, identity columns, collations),
+/// and SQLite's landed migrations (ALTER TABLE steps, WITHOUT ROWID) must not change.
+pub static MIGRATOR_POSTGRES: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/postgres");
 
 /// A storage failure.
 #[derive(Debug, thiserror::Error)]
@@ -235,9 +247,32 @@ pub fn write_gate(pool: &SqlitePool) -> Arc<WriteGate> {
     g
 }
 
+/// Opens `database` with `max_connections` pooled connections and applies pending
+/// migrations. SQLite: created if missing, in WAL mode. PostgreSQL: the database must exist;
+/// the migrations run under sqlx's advisory lock, so instances starting together apply them
+/// once.
+pub async fn open(database: impl Into<Database>, max_connections: u32) -> Result<Db, StoreError> {
+    match &database.into() {
+        Database::Sqlite(path) => Ok(Db::Sqlite(open_sqlite(path, max_connections).await?)),
+        Database::Postgres(url) => {
+            let opts: PgConnectOptions = url.parse()?;
+            let pool = PgPoolOptions::new()
+                .max_connections(max_connections.max(1))
+                .acquire_timeout(Duration::from_secs(30))
+                .connect_with(opts.application_name("weldforce"))
+                .await?;
+            MIGRATOR_POSTGRES.run(&pool).await?;
+            let db = Db::Postgres(pool);
+            population::backfill_compact_forces(&db).await?;
+            measurements::backfill_warnings(&db).await?;
+            Ok(db)
+        }
+    }
+}
+
 /// Opens (creating if missing) the SQLite database at `path` in WAL mode, with
 /// `max_connections` pooled connections, and applies pending migrations.
-pub async fn open(path: &Path, max_connections: u32) -> Result<SqlitePool, StoreError> {
+async fn open_sqlite(path: &Path, max_connections: u32) -> Result<SqlitePool, StoreError> {
     let opts = SqliteConnectOptions::new()
         .filename(path)
         .create_if_missing(true)
@@ -253,35 +288,45 @@ pub async fn open(path: &Path, max_connections: u32) -> Result<SqlitePool, Store
         .connect_with(opts)
         .await?;
     MIGRATOR.run(&pool).await?;
-    population::backfill_compact_forces(&pool).await?;
-    measurements::backfill_warnings(&pool).await?;
+    let db = Db::Sqlite(pool.clone());
+    population::backfill_compact_forces(&db).await?;
+    measurements::backfill_warnings(&db).await?;
     Ok(pool)
 }
 
 /// True when the database answers and every embedded migration is applied successfully.
-pub async fn ready(pool: &SqlitePool) -> Result<bool, StoreError> {
-    let applied: Vec<(i64,)> =
-        sqlx::query_as("SELECT version FROM _sqlx_migrations WHERE success = 1")
-            .fetch_all(pool)
-            .await?;
-    Ok(MIGRATOR
+pub async fn ready(db: &Db) -> Result<bool, StoreError> {
+    let migrator = match db {
+        Db::Sqlite(_) => &MIGRATOR,
+        Db::Postgres(_) => &MIGRATOR_POSTGRES,
+    };
+    let applied: Vec<(i64,)> = db::on!(db, c => {
+        sqlx::query_as("SELECT version FROM _sqlx_migrations WHERE success")
+            .fetch_all(&mut *c)
+            .await?
+    });
+    Ok(migrator
         .iter()
         .all(|m| applied.iter().any(|(v,)| *v == m.version)))
 }
 
-/// Begins a write transaction that takes the write lock at once, so that a read followed
-/// by a write in the same transaction cannot fail with SQLITE_BUSY half-way. While it waits
-/// for the lock it is counted in the database's [`WriteGate`], so that the workers' result
-/// writer does not start another commit ahead of it.
-pub async fn begin_write(
-    pool: &SqlitePool,
-) -> Result<sqlx::Transaction<'static, sqlx::Sqlite>, sqlx::Error> {
-    let gate = write_gate(pool);
-    let _waiting = Waiting::new(Arc::clone(&gate));
-    // The writer starts no new transaction while this one waits (see `until_idle`), so once
-    // its current one has ended, BEGIN IMMEDIATE finds the lock free.
-    drop(gate.turn().await);
-    pool.begin_with("BEGIN IMMEDIATE").await
+/// Begins a write transaction. SQLite: one that takes the write lock at once, so that a
+/// read followed by a write in the same transaction cannot fail with SQLITE_BUSY half-way;
+/// while it waits for the lock it is counted in the database's [`WriteGate`], so that the
+/// workers' result writer does not start another commit ahead of it. PostgreSQL: a plain
+/// transaction (row locks and MVCC; writers do not exclude each other).
+pub async fn begin_write(db: &Db) -> Result<Tx<'static>, sqlx::Error> {
+    match db {
+        Db::Sqlite(pool) => {
+            let gate = write_gate(pool);
+            let _waiting = Waiting::new(Arc::clone(&gate));
+            // The writer starts no new transaction while this one waits (see `until_idle`), so
+            // once its current one has ended, BEGIN IMMEDIATE finds the lock free.
+            drop(gate.turn().await);
+            Ok(Tx::Sqlite(pool.begin_with("BEGIN IMMEDIATE").await?))
+        }
+        Db::Postgres(pool) => Ok(Tx::Postgres(pool.begin().await?)),
+    }
 }
 
 /// Now, as stored: UTC RFC 3339 at one-second resolution.
@@ -421,14 +466,15 @@ mod tests {
     #[tokio::test]
     async fn begin_write_counts_its_wait_and_uncounts_it_when_dropped() {
         let dir = tempfile::tempdir().unwrap();
-        let pool = open(&dir.path().join("g.db"), 2).await.unwrap();
+        let db = open(&dir.path().join("g.db"), 2).await.unwrap();
+        let pool = db.sqlite().unwrap().clone();
         let gate = write_gate(&pool);
         assert_eq!(gate.waiting(), 0);
         // The gate's turn is held (as by the result writer): a writer waits, counted.
         let turn = gate.turn().await;
         let waiting = tokio::spawn({
-            let pool = pool.clone();
-            async move { begin_write(&pool).await.map(|_| ()) }
+            let db = db.clone();
+            async move { begin_write(&db).await.map(|_| ()) }
         });
         while gate.waiting() == 0 {
             tokio::task::yield_now().await;
@@ -440,7 +486,7 @@ mod tests {
         assert_eq!(gate.waiting(), 0);
         drop(turn);
         // Once the turn is free a writer begins at once and leaves the count at zero.
-        let tx = begin_write(&pool).await.unwrap();
+        let tx = begin_write(&db).await.unwrap();
         assert_eq!(gate.waiting(), 0);
         tx.rollback().await.unwrap();
         // `until_idle` returns at once when nobody waits.
@@ -448,6 +494,6 @@ mod tests {
         // The same file has one gate; another file has its own.
         assert!(Arc::ptr_eq(&gate, &write_gate(&pool)));
         let other = open(&dir.path().join("h.db"), 1).await.unwrap();
-        assert!(!Arc::ptr_eq(&gate, &write_gate(&other)));
+        assert!(!Arc::ptr_eq(&gate, &write_gate(other.sqlite().unwrap())));
     }
 }

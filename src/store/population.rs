@@ -7,10 +7,11 @@
 //! [`load_compact`]; [`load`] and [`load_with_speeds`] read the `results` table itself and are
 //! the reference the compact path is tested against.
 
-use super::StoreError;
+use super::db::{on, Ex};
+use super::{Db, StoreError};
 use crate::stats::{PopulationInput, SpeedColumn};
 use futures_util::TryStreamExt;
-use sqlx::{Connection, QueryBuilder, Row, Sqlite, SqliteConnection, SqlitePool};
+use sqlx::{Connection, QueryBuilder, Row, SqlitePool};
 use std::collections::HashMap;
 
 /// Which welds form the population.
@@ -67,8 +68,14 @@ impl Nonlinear {
     }
 }
 
-/// Pushes `<column> IN (?, ?, ...)` binding every id.
-fn push_in(qb: &mut QueryBuilder<'_, Sqlite>, column: &str, ids: &[String]) {
+/// Pushes `<column> IN ($1, $2, ...)` binding every id.
+fn push_in<'args, DB: sqlx::Database>(
+    qb: &mut QueryBuilder<'args, DB>,
+    column: &str,
+    ids: &[String],
+) where
+    String: sqlx::Encode<'args, DB> + sqlx::Type<DB>,
+{
     qb.push(column).push(" IN (");
     let mut sep = qb.separated(", ");
     for s in ids {
@@ -78,7 +85,10 @@ fn push_in(qb: &mut QueryBuilder<'_, Sqlite>, column: &str, ids: &[String]) {
 }
 
 /// Pushes `WHERE ...` of the filter on `measurements` (aliased `m`).
-fn push_filter(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
+fn push_filter<'args, DB: sqlx::Database>(qb: &mut QueryBuilder<'args, DB>, f: &PopulationFilter)
+where
+    String: sqlx::Encode<'args, DB> + sqlx::Type<DB>,
+{
     qb.push(" WHERE 1 = 1");
     if !f.section_ids.is_empty() {
         push_in(qb, " AND m.section_id", &f.section_ids);
@@ -95,7 +105,12 @@ fn push_filter(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
 /// `latest(mid, measurement_id, inc, computed, lsp)` (`lsp`: the line speed of its results): the one with the largest `measured_at`, ties
 /// broken by the largest `measurement_id` (the order of the weld list). `NOT EXISTS` on the
 /// (section_id, weld_id, measured_at) index is faster here than a window function.
-fn push_latest_cte(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
+fn push_latest_cte<'args, DB: sqlx::Database>(
+    qb: &mut QueryBuilder<'args, DB>,
+    f: &PopulationFilter,
+) where
+    String: sqlx::Encode<'args, DB> + sqlx::Type<DB>,
+{
     qb.push("WITH latest AS (");
     qb.push(
         "
@@ -122,51 +137,53 @@ fn push_latest_cte(qb: &mut QueryBuilder<'_, Sqlite>, f: &PopulationFilter) {
 
 /// Loads the population: one inclination per weld and, per speed and direction, its
 /// max absolute force (results of the latest measurement only).
-pub async fn load(pool: &SqlitePool, f: &PopulationFilter) -> Result<Population, StoreError> {
-    // One statement, so the welds and their results come from one consistent snapshot.
-    // Unordered (sorting a million result rows costs more than mapping them): each weld gets
-    // the next index at its first row.
-    let mut qb = QueryBuilder::<Sqlite>::new("");
-    push_latest_cte(&mut qb, f);
-    qb.push(
-        "SELECT l.mid, l.inc, l.computed, r.speed_kmh, r.direction = 'forward' AS fwd, r.max_abs_force_kn,
-                r.contact_model = 'hertz', r.speed_kmh = l.lsp
-         FROM latest l LEFT JOIN results r ON r.measurement_id = l.measurement_id",
-    );
-    let mut rows = qb.build().fetch(pool);
+pub async fn load(ex: impl Into<Ex<'_>>, f: &PopulationFilter) -> Result<Population, StoreError> {
     let mut inc: Vec<f64> = Vec::new();
     let mut index: HashMap<i64, usize> = HashMap::new();
     let mut pending = 0usize;
     let mut records: Vec<(usize, f64, bool, f64)> = Vec::new();
     let mut nonlinear: Vec<Nonlinear> = Vec::new();
-    while let Some(row) = rows.try_next().await? {
-        let mid: i64 = row.try_get(0)?;
-        let i = match index.get(&mid) {
-            Some(&i) => i,
-            None => {
-                inc.push(row.try_get::<f64, _>(1)?);
-                nonlinear.push(Nonlinear::default());
-                if !row.try_get::<bool, _>(2)? {
-                    pending += 1;
+    let stale = on!(ex, c => {
+        // One statement, so the welds and their results come from one consistent snapshot.
+        // Unordered (sorting a million result rows costs more than mapping them): each weld
+        // gets the next index at its first row.
+        let mut qb = QueryBuilder::<Backend>::new("");
+        push_latest_cte(&mut qb, f);
+        qb.push(
+            "SELECT l.mid, l.inc, l.computed, r.speed_kmh, r.direction = 'forward' AS fwd,
+                    r.max_abs_force_kn, r.contact_model = 'hertz', r.speed_kmh = l.lsp
+             FROM latest l LEFT JOIN results r ON r.measurement_id = l.measurement_id",
+        );
+        let mut rows = qb.build().fetch(&mut *c);
+        while let Some(row) = rows.try_next().await? {
+            let mid: i64 = row.try_get(0)?;
+            let i = match index.get(&mid) {
+                Some(&i) => i,
+                None => {
+                    inc.push(row.try_get::<f64, _>(1)?);
+                    nonlinear.push(Nonlinear::default());
+                    if !row.try_get::<bool, _>(2)? {
+                        pending += 1;
+                    }
+                    index.insert(mid, inc.len() - 1);
+                    inc.len() - 1
                 }
-                index.insert(mid, inc.len() - 1);
-                inc.len() - 1
+            };
+            if let (Some(speed), Some(fwd), Some(force)) = (
+                row.try_get::<Option<f64>, _>(3)?,
+                row.try_get::<Option<bool>, _>(4)?,
+                row.try_get::<Option<f64>, _>(5)?,
+            ) {
+                records.push((i, speed, fwd, force));
+                nonlinear[i].add(
+                    row.try_get::<Option<bool>, _>(6)?.unwrap_or(false),
+                    row.try_get::<Option<bool>, _>(7)?.unwrap_or(false),
+                );
             }
-        };
-        if let (Some(speed), Some(fwd), Some(force)) = (
-            row.try_get::<Option<f64>, _>(3)?,
-            row.try_get::<Option<bool>, _>(4)?,
-            row.try_get::<Option<f64>, _>(5)?,
-        ) {
-            records.push((i, speed, fwd, force));
-            nonlinear[i].add(
-                row.try_get::<Option<bool>, _>(6)?.unwrap_or(false),
-                row.try_get::<Option<bool>, _>(7)?.unwrap_or(false),
-            );
         }
-    }
-    drop(rows);
-    let stale = super::staleness::count_stale_latest(pool, f).await?;
+        drop(rows);
+        super::staleness::count_stale_latest(&mut *c, f).await?
+    });
     // Weld order by rowid, so the same population always sums in the same order (answers are
     // then reproducible to the last bit, whatever order SQLite returned the rows in).
     let mut order: Vec<(i64, usize)> = index.into_iter().collect();
@@ -219,76 +236,83 @@ const MAX_PIVOT_SPEEDS: usize = 12;
 /// so the answer is always the same. (A reference path now: still ~1.8 s for 100 000 welds,
 /// against ~70 ms for [`load_compact`].)
 pub async fn load_with_speeds(
-    pool: &SqlitePool,
+    ex: impl Into<Ex<'_>>,
     f: &PopulationFilter,
     expected_speeds_kmh: &[f64],
 ) -> Result<Population, StoreError> {
-    let mut qb = QueryBuilder::<Sqlite>::new("SELECT DISTINCT line_speed_kmh FROM sections");
-    if !f.section_ids.is_empty() {
-        push_in(&mut qb, " WHERE section_id", &f.section_ids);
-    }
-    let line: Vec<(f64,)> = qb.build_query_as().fetch_all(pool).await?;
-    let mut speeds: Vec<f64> = expected_speeds_kmh
-        .iter()
-        .copied()
-        .chain(line.into_iter().map(|(v,)| v))
-        .filter(|v| v.is_finite())
-        .collect();
-    speeds.sort_by(f64::total_cmp);
-    speeds.dedup();
-    if speeds.is_empty() || speeds.len() > MAX_PIVOT_SPEEDS {
-        return load(pool, f).await;
-    }
-    let mut qb = QueryBuilder::<Sqlite>::new("");
-    push_latest_cte(&mut qb, f);
-    qb.push(
-        "SELECT l.mid, l.inc, l.computed,
-                (SELECT COUNT(*) FROM results r WHERE r.measurement_id = l.measurement_id),
-                (SELECT COALESCE(MAX(r.contact_model = 'hertz' AND r.speed_kmh = l.lsp), 0)
-                        + 2 * COALESCE(MAX(r.contact_model = 'hertz'), 0)
-                   FROM results r WHERE r.measurement_id = l.measurement_id)",
-    );
-    for v in &speeds {
-        for dir in ["forward", "reverse"] {
-            qb.push(
-                ", (SELECT r.max_abs_force_kn FROM results r
-                    WHERE r.measurement_id = l.measurement_id AND r.speed_kmh = ",
-            )
-            .push_bind(*v)
-            .push(" AND r.direction = ")
-            .push_bind(dir)
-            .push(")");
-        }
-    }
-    qb.push(" FROM latest l");
-    let mut rows = qb.build().fetch(pool);
-    let k = speeds.len();
     let mut welds: Vec<(i64, f64, Vec<Option<f64>>)> = Vec::new();
     let mut pending = 0usize;
     let (mut nonlinear_line, mut nonlinear_any) = (0usize, 0usize);
-    while let Some(row) = rows.try_next().await? {
-        let stored: i64 = row.try_get(3)?;
-        let mut forces = Vec::with_capacity(2 * k);
-        for c in 0..2 * k {
-            forces.push(row.try_get::<Option<f64>, _>(5 + c)?);
+    let (speeds, stale) = on!(ex, c => {
+        let mut qb =
+            QueryBuilder::<Backend>::new("SELECT DISTINCT line_speed_kmh FROM sections");
+        if !f.section_ids.is_empty() {
+            push_in(&mut qb, " WHERE section_id", &f.section_ids);
         }
-        let matched = forces.iter().filter(|x| x.is_some()).count() as i64;
-        if matched != stored {
-            // A result at a speed outside the expected set: read every row instead.
-            drop(rows);
-            return load(pool, f).await;
+        let line: Vec<(f64,)> = qb.build_query_as().fetch_all(&mut *c).await?;
+        let mut speeds: Vec<f64> = expected_speeds_kmh
+            .iter()
+            .copied()
+            .chain(line.into_iter().map(|(v,)| v))
+            .filter(|v| v.is_finite())
+            .collect();
+        speeds.sort_by(f64::total_cmp);
+        speeds.dedup();
+        if speeds.is_empty() || speeds.len() > MAX_PIVOT_SPEEDS {
+            return load(&mut *c, f).await;
         }
-        if !row.try_get::<bool, _>(2)? {
-            pending += 1;
+        let mut qb = QueryBuilder::<Backend>::new("");
+        push_latest_cte(&mut qb, f);
+        // The flags as integers (CASE, not MAX of a boolean: PostgreSQL has no MAX(boolean)).
+        qb.push(
+            "SELECT l.mid, l.inc, l.computed,
+                    (SELECT COUNT(*) FROM results r WHERE r.measurement_id = l.measurement_id),
+                    (SELECT CAST(COALESCE(MAX(CASE WHEN r.contact_model = 'hertz'
+                                                        AND r.speed_kmh = l.lsp
+                                                   THEN 1 ELSE 0 END), 0)
+                                 + 2 * COALESCE(MAX(CASE WHEN r.contact_model = 'hertz'
+                                                         THEN 1 ELSE 0 END), 0) AS BIGINT)
+                       FROM results r WHERE r.measurement_id = l.measurement_id)",
+        );
+        for v in &speeds {
+            for dir in ["forward", "reverse"] {
+                qb.push(
+                    ", (SELECT r.max_abs_force_kn FROM results r
+                        WHERE r.measurement_id = l.measurement_id AND r.speed_kmh = ",
+                )
+                .push_bind(*v)
+                .push(" AND r.direction = ")
+                .push_bind(dir)
+                .push(")");
+            }
         }
-        // Bit 0: a Hertz result at the line speed; bit 1: a Hertz result at any speed.
-        let flags: i64 = row.try_get(4)?;
-        nonlinear_line += usize::from(flags & 1 != 0);
-        nonlinear_any += usize::from(flags & 2 != 0);
-        welds.push((row.try_get(0)?, row.try_get(1)?, forces));
-    }
-    drop(rows);
-    let stale = super::staleness::count_stale_latest(pool, f).await?;
+        qb.push(" FROM latest l");
+        let mut rows = qb.build().fetch(&mut *c);
+        let k = speeds.len();
+        while let Some(row) = rows.try_next().await? {
+            let stored: i64 = row.try_get(3)?;
+            let mut forces = Vec::with_capacity(2 * k);
+            for j in 0..2 * k {
+                forces.push(row.try_get::<Option<f64>, _>(5 + j)?);
+            }
+            let matched = forces.iter().filter(|x| x.is_some()).count() as i64;
+            if matched != stored {
+                // A result at a speed outside the expected set: read every row instead.
+                drop(rows);
+                return load(&mut *c, f).await;
+            }
+            if !row.try_get::<bool, _>(2)? {
+                pending += 1;
+            }
+            // Bit 0: a Hertz result at the line speed; bit 1: a Hertz result at any speed.
+            let flags: i64 = row.try_get(4)?;
+            nonlinear_line += usize::from(flags & 1 != 0);
+            nonlinear_any += usize::from(flags & 2 != 0);
+            welds.push((row.try_get(0)?, row.try_get(1)?, forces));
+        }
+        drop(rows);
+        (speeds, super::staleness::count_stale_latest(&mut *c, f).await?)
+    });
     welds.sort_unstable_by_key(|w| w.0);
     let n = welds.len();
     let mut cols: Vec<SpeedColumn> = speeds
@@ -336,41 +360,50 @@ pub async fn load_with_speeds(
 /// the filtered sections is stored (count, largest rowid) and whenever results are written:
 /// results are only written when tasks finish, in the same transaction as their job's
 /// `done`/`failed` counts and `updated_at`, and a parameter change creates a new job.
-pub async fn fingerprint(pool: &SqlitePool, f: &PopulationFilter) -> Result<String, StoreError> {
-    let mut qb = QueryBuilder::<Sqlite>::new(
-        "SELECT COUNT(*), COALESCE(MAX(m.rowid), 0) FROM measurements m",
-    );
-    push_filter(&mut qb, f);
-    let row = qb.build().fetch_one(pool).await?;
-    let count: i64 = row.try_get(0)?;
-    let max_rowid: i64 = row.try_get(1)?;
-    let mut qb = QueryBuilder::<Sqlite>::new(
-        "SELECT COUNT(*), TOTAL(done), TOTAL(failed), COALESCE(MAX(updated_at), '') FROM jobs",
-    );
-    if !f.section_ids.is_empty() {
-        push_in(&mut qb, " WHERE section_id", &f.section_ids);
-    }
-    let row = qb.build().fetch_one(pool).await?;
-    let jobs: i64 = row.try_get(0)?;
-    let done: f64 = row.try_get(1)?;
-    let failed: f64 = row.try_get(2)?;
-    let updated: String = row.try_get(3)?;
-    Ok(format!(
-        "{count}:{max_rowid}:{jobs}:{done}:{failed}:{updated}"
-    ))
+pub async fn fingerprint(
+    ex: impl Into<Ex<'_>>,
+    f: &PopulationFilter,
+) -> Result<String, StoreError> {
+    let fingerprint = on!(ex, c => {
+        let mut qb = QueryBuilder::<Backend>::new(
+            "SELECT COUNT(*), COALESCE(MAX(m.rowid), 0) FROM measurements m",
+        );
+        push_filter(&mut qb, f);
+        let row = qb.build().fetch_one(&mut *c).await?;
+        let count: i64 = row.try_get(0)?;
+        let max_rowid: i64 = row.try_get(1)?;
+        // Integer sums (SQLite's TOTAL was a float: the same digits for whole numbers).
+        let mut qb = QueryBuilder::<Backend>::new(
+            "SELECT COUNT(*), CAST(COALESCE(SUM(done), 0) AS BIGINT), \
+             CAST(COALESCE(SUM(failed), 0) AS BIGINT), COALESCE(MAX(updated_at), '') \
+             FROM jobs",
+        );
+        if !f.section_ids.is_empty() {
+            push_in(&mut qb, " WHERE section_id", &f.section_ids);
+        }
+        let row = qb.build().fetch_one(&mut *c).await?;
+        let jobs: i64 = row.try_get(0)?;
+        let done: i64 = row.try_get(1)?;
+        let failed: i64 = row.try_get(2)?;
+        let updated: String = row.try_get(3)?;
+        format!("{count}:{max_rowid}:{jobs}:{done}:{failed}:{updated}")
+    });
+    Ok(fingerprint)
 }
 
 /// Sections among `ids` that do not exist.
 pub async fn missing_sections(
-    pool: &SqlitePool,
+    ex: impl Into<Ex<'_>>,
     ids: &[String],
 ) -> Result<Vec<String>, StoreError> {
     if ids.is_empty() {
         return Ok(Vec::new());
     }
-    let mut qb = QueryBuilder::<Sqlite>::new("SELECT section_id FROM sections");
-    push_in(&mut qb, " WHERE section_id", ids);
-    let found: Vec<(String,)> = qb.build_query_as().fetch_all(pool).await?;
+    let found: Vec<(String,)> = on!(ex, c => {
+        let mut qb = QueryBuilder::<Backend>::new("SELECT section_id FROM sections");
+        push_in(&mut qb, " WHERE section_id", ids);
+        qb.build_query_as().fetch_all(&mut *c).await?
+    });
     Ok(ids
         .iter()
         .filter(|id| !found.iter().any(|(f,)| f == *id))
@@ -381,15 +414,17 @@ pub async fn missing_sections(
 /// The rail profiles of the sections among `ids` (every section when empty), each with its
 /// sections, both sorted: the populations of the forecast's per-profile γ and `rail_profile`.
 pub async fn sections_by_rail(
-    pool: &SqlitePool,
+    ex: impl Into<Ex<'_>>,
     ids: &[String],
 ) -> Result<Vec<(String, Vec<String>)>, StoreError> {
-    let mut qb = QueryBuilder::<Sqlite>::new("SELECT rail, section_id FROM sections");
-    if !ids.is_empty() {
-        push_in(&mut qb, " WHERE section_id", ids);
-    }
-    qb.push(" ORDER BY rail, section_id");
-    let rows: Vec<(String, String)> = qb.build_query_as().fetch_all(pool).await?;
+    let rows: Vec<(String, String)> = on!(ex, c => {
+        let mut qb = QueryBuilder::<Backend>::new("SELECT rail, section_id FROM sections");
+        if !ids.is_empty() {
+            push_in(&mut qb, " WHERE section_id", ids);
+        }
+        qb.push(" ORDER BY rail, section_id");
+        qb.build_query_as().fetch_all(&mut *c).await?
+    });
     let mut out: Vec<(String, Vec<String>)> = Vec::new();
     for (rail, id) in rows {
         match out.last_mut() {
@@ -404,8 +439,8 @@ pub async fn sections_by_rail(
 /// the slope through the origin of the forward max abs force on V·θ over all their (weld,
 /// speed) points — the estimator of `PooledGamma::all_points` (forward) of the statistics,
 /// summed in the same order, kN per (m/s · mrad). Read from the compact form.
-pub async fn network_gamma(pool: &SqlitePool) -> Result<(usize, Option<f64>), StoreError> {
-    let pop = load_compact(pool, &PopulationFilter::default()).await?;
+pub async fn network_gamma(db: &Db) -> Result<(usize, Option<f64>), StoreError> {
+    let pop = load_compact(db, &PopulationFilter::default()).await?;
     let input = &pop.input;
     let inc = &input.inclinations_mrad;
     let welds = (0..inc.len())
@@ -491,50 +526,53 @@ pub fn decode_forces(blob: &[u8]) -> Result<Vec<CompactForce>, StoreError> {
 const COMPACT_CHUNK: usize = 200;
 
 /// Writes (upserts) the compact form of the given measurements from their stored results, on
-/// `conn`: the transaction that has just written those results, so both always agree (a
+/// `ex`: the transaction that has just written those results, so both always agree (a
 /// recomputation overwrites it). A measurement without results gets an empty BLOB; unknown
 /// ids are skipped.
 pub async fn write_compact_forces<'a>(
-    conn: &mut SqliteConnection,
+    ex: impl Into<Ex<'_>>,
     measurement_ids: impl IntoIterator<Item = &'a str>,
 ) -> Result<(), StoreError> {
     let mut ids: Vec<&str> = measurement_ids.into_iter().collect();
     // One upsert may not touch a row twice.
     ids.sort_unstable();
     ids.dedup();
-    for chunk in ids.chunks(COMPACT_CHUNK) {
-        let mut qb = QueryBuilder::<Sqlite>::new(
-            "SELECT r.measurement_id, r.speed_kmh, r.direction = 'forward', r.max_abs_force_kn, \
-             r.contact_model = 'hertz', r.speed_kmh IS m.line_speed_kmh \
-             FROM results r JOIN measurements m ON m.measurement_id = r.measurement_id \
-             WHERE r.measurement_id IN (",
-        );
-        let mut sep = qb.separated(", ");
-        for id in chunk {
-            sep.push_bind(*id);
-        }
-        qb.push(") ORDER BY r.measurement_id, r.speed_kmh, r.direction");
-        let rows: Vec<(String, f64, bool, f64, bool, bool)> =
-            qb.build_query_as().fetch_all(&mut *conn).await?;
-        let mut by_id: HashMap<&str, (Vec<CompactForce>, Nonlinear)> = chunk
-            .iter()
-            .map(|id| (*id, (Vec::new(), Nonlinear::default())))
-            .collect();
-        for (id, speed, forward, force, hertz, at_line) in &rows {
-            if let Some((v, n)) = by_id.get_mut(id.as_str()) {
-                v.push((*speed, *forward, *force));
-                n.add(*hertz, *at_line);
+    on!(ex, c => {
+        for chunk in ids.chunks(COMPACT_CHUNK) {
+            let mut qb = QueryBuilder::<Backend>::new(
+                "SELECT r.measurement_id, r.speed_kmh, r.direction = 'forward', \
+                 r.max_abs_force_kn, r.contact_model = 'hertz', \
+                 r.speed_kmh IS NOT DISTINCT FROM m.line_speed_kmh \
+                 FROM results r JOIN measurements m ON m.measurement_id = r.measurement_id \
+                 WHERE r.measurement_id IN (",
+            );
+            let mut sep = qb.separated(", ");
+            for id in chunk {
+                sep.push_bind(*id);
             }
+            qb.push(") ORDER BY r.measurement_id, r.speed_kmh, r.direction");
+            let rows: Vec<(String, f64, bool, f64, bool, bool)> =
+                qb.build_query_as().fetch_all(&mut *c).await?;
+            let mut by_id: HashMap<&str, (Vec<CompactForce>, Nonlinear)> = chunk
+                .iter()
+                .map(|id| (*id, (Vec::new(), Nonlinear::default())))
+                .collect();
+            for (id, speed, forward, force, hertz, at_line) in &rows {
+                if let Some((v, n)) = by_id.get_mut(id.as_str()) {
+                    v.push((*speed, *forward, *force));
+                    n.add(*hertz, *at_line);
+                }
+            }
+            let blobs: Vec<(&str, Vec<u8>, Nonlinear)> = chunk
+                .iter()
+                .map(|id| match by_id.get(id) {
+                    Some((v, n)) => (*id, encode_forces(v), *n),
+                    None => (*id, Vec::new(), Nonlinear::default()),
+                })
+                .collect();
+            upsert_compact_forces(&mut *c, &blobs).await?;
         }
-        let blobs: Vec<(&str, Vec<u8>, Nonlinear)> = chunk
-            .iter()
-            .map(|id| match by_id.get(id) {
-                Some((v, n)) => (*id, encode_forces(v), *n),
-                None => (*id, Vec::new(), Nonlinear::default()),
-            })
-            .collect();
-        upsert_compact_forces(conn, &blobs).await?;
-    }
+    });
     Ok(())
 }
 
@@ -542,34 +580,37 @@ pub async fn write_compact_forces<'a>(
 /// nonlinear) with the measurement's metadata in one statement; ids must be distinct (one
 /// upsert may not touch a row twice).
 pub(crate) async fn upsert_compact_forces(
-    conn: &mut SqliteConnection,
+    ex: impl Into<Ex<'_>>,
     blobs: &[(&str, Vec<u8>, Nonlinear)],
 ) -> Result<(), StoreError> {
     if blobs.is_empty() {
         return Ok(());
     }
-    let mut qb = QueryBuilder::<Sqlite>::new(
-        "INSERT INTO measurement_forces (measurement_id, section_id, weld_id, measured_at, \
-         max_abs_inclination_mrad, forces, nonlinear_line_speed, nonlinear_any_speed) \
-         SELECT m.measurement_id, m.section_id, m.weld_id, m.measured_at, \
-         m.max_abs_inclination_mrad, v.column2, v.column3, v.column4 FROM (",
-    );
-    qb.push_values(blobs, |mut b, (id, blob, n)| {
-        b.push_bind(*id)
-            .push_bind(blob.as_slice())
-            .push_bind(n.line_speed)
-            .push_bind(n.any_speed);
+    on!(ex, c => {
+        let mut qb = QueryBuilder::<Backend>::new(
+            "INSERT INTO measurement_forces (measurement_id, section_id, weld_id, measured_at, \
+             max_abs_inclination_mrad, forces, nonlinear_line_speed, nonlinear_any_speed) \
+             SELECT m.measurement_id, m.section_id, m.weld_id, m.measured_at, \
+             m.max_abs_inclination_mrad, v.column2, v.column3, v.column4 FROM (",
+        );
+        // The flags bound as 0/1 integers (the columns are integers on both backends).
+        qb.push_values(blobs, |mut b, (id, blob, n)| {
+            b.push_bind(*id)
+                .push_bind(blob.as_slice())
+                .push_bind(i64::from(n.line_speed))
+                .push_bind(i64::from(n.any_speed));
+        });
+        // `WHERE true`: an upsert's SELECT with a join needs a WHERE to parse unambiguously.
+        qb.push(
+            ") AS v JOIN measurements m ON m.measurement_id = v.column1 WHERE true \
+             ON CONFLICT (measurement_id) DO UPDATE SET section_id = excluded.section_id, \
+             weld_id = excluded.weld_id, measured_at = excluded.measured_at, \
+             max_abs_inclination_mrad = excluded.max_abs_inclination_mrad, \
+             forces = excluded.forces, nonlinear_line_speed = excluded.nonlinear_line_speed, \
+             nonlinear_any_speed = excluded.nonlinear_any_speed",
+        );
+        qb.build().execute(&mut *c).await?;
     });
-    // `WHERE true`: an upsert's SELECT with a join needs a WHERE to parse unambiguously.
-    qb.push(
-        ") AS v JOIN measurements m ON m.measurement_id = v.column1 WHERE true \
-         ON CONFLICT (measurement_id) DO UPDATE SET section_id = excluded.section_id, \
-         weld_id = excluded.weld_id, measured_at = excluded.measured_at, \
-         max_abs_inclination_mrad = excluded.max_abs_inclination_mrad, \
-         forces = excluded.forces, nonlinear_line_speed = excluded.nonlinear_line_speed, \
-         nonlinear_any_speed = excluded.nonlinear_any_speed",
-    );
-    qb.build().execute(&mut *conn).await?;
     Ok(())
 }
 
@@ -579,16 +620,20 @@ const BACKFILL_CHUNK: usize = 2000;
 /// One-time step at start-up: writes the compact form of every computed measurement that has
 /// none (databases from before migration 0002; SQL cannot write the f64 bytes itself).
 /// Returns how many were written. Cheap when there is nothing to do (an index scan).
-pub async fn backfill_compact_forces(pool: &SqlitePool) -> Result<usize, StoreError> {
-    let ids: Vec<(String,)> = sqlx::query_as(
-        "SELECT m.measurement_id FROM measurements m INDEXED BY measurements_latest \
-         WHERE m.computed_at IS NOT NULL AND NOT EXISTS \
-         (SELECT 1 FROM measurement_forces f WHERE f.measurement_id = m.measurement_id)",
-    )
-    .fetch_all(pool)
-    .await?;
+pub async fn backfill_compact_forces(db: &Db) -> Result<usize, StoreError> {
+    let ids: Vec<(String,)> = on!(db, c => {
+        // SQLite: the covering index, measured; PostgreSQL has no index hints.
+        let hint = if PG { "" } else { " INDEXED BY measurements_latest" };
+        sqlx::query_as(&format!(
+            "SELECT m.measurement_id FROM measurements m{hint} \
+             WHERE m.computed_at IS NOT NULL AND NOT EXISTS \
+             (SELECT 1 FROM measurement_forces f WHERE f.measurement_id = m.measurement_id)"
+        ))
+        .fetch_all(&mut *c)
+        .await?
+    });
     for chunk in ids.chunks(BACKFILL_CHUNK) {
-        let mut tx = super::begin_write(pool).await?;
+        let mut tx = super::begin_write(db).await?;
         write_compact_forces(&mut tx, chunk.iter().map(|(id,)| id.as_str())).await?;
         tx.commit().await?;
     }
@@ -605,7 +650,8 @@ struct ScannedWeld {
     nonlinear: Nonlinear,
 }
 
-/// What [`raw::scan`] reads: the latest measurement of every weld and the forces of all.
+/// What [`raw::scan`] and [`pg::scan`] read: the latest measurement of every weld and the
+/// forces of all.
 #[derive(Default)]
 struct Scanned {
     welds: Vec<ScannedWeld>,
@@ -636,16 +682,38 @@ fn filter_sql(f: &PopulationFilter) -> (String, Vec<&str>) {
 /// Loads the population (as [`load`], the same `PopulationInput` to the last bit) from the
 /// compact form, for the endpoints: the covering index `measurements_latest` and
 /// `measurement_forces`, both in (section, weld, measured_at, measurement_id) order, are scanned
-/// side by side in one read transaction and merged here, keeping the last measurement of each
-/// weld. Rows are stepped through the SQLite C API on the locked pooled connection (sqlx costs
-/// about 2 µs per row, ten times SQLite's own scan), on a blocking thread.
+/// side by side in one read transaction and merged, keeping the last measurement of each
+/// weld ([`scan_row`]).
+///
+/// SQLite: rows are stepped through the SQLite C API on the locked pooled connection (sqlx
+/// costs about 2 µs per row, ten times SQLite's own scan), on a blocking thread, and the two
+/// scans are merged here. PostgreSQL: one statement, a merge join of the same two orders
+/// ([`pg::scan`]), streamed in a repeatable-read snapshot shared with the stale count.
 ///
 /// Falls back to [`load`] if a computed measurement has no compact form (not expected:
 /// results are only written by `results::write`, which writes it, and start-up backfills).
-pub async fn load_compact(
+pub async fn load_compact(db: &Db, f: &PopulationFilter) -> Result<Population, StoreError> {
+    let scanned = match db {
+        Db::Sqlite(pool) => scan_sqlite(pool, f).await?,
+        Db::Postgres(pool) => pg::scan_counted(pool, f).await?,
+    };
+    match scanned {
+        (Some(s), stale) => Ok(Population {
+            stale,
+            ..assemble(s)
+        }),
+        (None, _) => {
+            tracing::warn!("computed measurement without compact forces: reading results");
+            load(db, f).await
+        }
+    }
+}
+
+/// The SQLite scan of [`load_compact`] ([`raw::scan`]) and the stale count of its snapshot.
+async fn scan_sqlite(
     pool: &SqlitePool,
     f: &PopulationFilter,
-) -> Result<Population, StoreError> {
+) -> Result<(Option<Scanned>, usize), StoreError> {
     let mut conn = pool.acquire().await?;
     let filter = f.clone();
     let rt = tokio::runtime::Handle::current();
@@ -664,15 +732,206 @@ pub async fn load_compact(
     })
     .await
     .map_err(|_| StoreError::Db(sqlx::Error::WorkerCrashed))??;
-    match scanned {
-        (Some(s), stale) => Ok(Population {
-            stale,
-            ..assemble(s)
-        }),
-        (None, _) => {
-            tracing::warn!("computed measurement without compact forces: reading results");
-            load(pool, f).await
+    Ok(scanned)
+}
+
+/// One measurement as scanned, in (section, weld, measured_at, measurement_id) order.
+struct ScanRow<'a> {
+    section: &'a [u8],
+    weld: &'a [u8],
+    rowid: i64,
+    inc: f64,
+    computed: bool,
+}
+
+/// The latest measurement so far of the weld being scanned.
+#[derive(Default)]
+struct Current {
+    section: Vec<u8>,
+    weld: Vec<u8>,
+    rowid: i64,
+    inc: f64,
+    computed: bool,
+    has_forces: bool,
+    forces_start: usize,
+    nonlinear: Nonlinear,
+}
+
+/// Records the weld of `cur`; false when its latest measurement is computed but has no
+/// compact form.
+fn push(cur: &Current, out: &mut Scanned) -> bool {
+    if cur.computed && !cur.has_forces {
+        return false;
+    }
+    out.welds.push(ScannedWeld {
+        rowid: cur.rowid,
+        inc: cur.inc,
+        pending: !cur.computed,
+        forces: cur.forces_start..out.forces.len(),
+        nonlinear: cur.nonlinear,
+    });
+    true
+}
+
+/// The merge of both scans, one measurement at a time (the same for both backends): `row`
+/// with its compact form (`forces`: the BLOB and its nonlinear flags) if it has one. A later
+/// measurement of the weld of `cur` replaces it; another weld records it ([`push`]). False
+/// when the recorded weld's latest measurement is computed but has no compact form.
+fn scan_row(
+    cur: &mut Option<Current>,
+    out: &mut Scanned,
+    row: ScanRow<'_>,
+    forces: Option<(&[u8], Nonlinear)>,
+) -> Result<bool, StoreError> {
+    let same_weld = cur
+        .as_ref()
+        .is_some_and(|c| row.section == c.section && row.weld == c.weld);
+    if let (false, Some(c)) = (same_weld, &*cur) {
+        if !push(c, out) {
+            return Ok(false);
         }
+    }
+    let c = cur.get_or_insert_with(Current::default);
+    if same_weld {
+        // A later measurement of the same weld replaces the previous one.
+        out.forces.truncate(c.forces_start);
+    } else {
+        c.section.clear();
+        c.section.extend_from_slice(row.section);
+        c.weld.clear();
+        c.weld.extend_from_slice(row.weld);
+    }
+    c.forces_start = out.forces.len();
+    c.rowid = row.rowid;
+    c.inc = row.inc;
+    c.computed = row.computed;
+    c.has_forces = forces.is_some();
+    c.nonlinear = Nonlinear::default();
+    if let Some((blob, nonlinear)) = forces {
+        decode_into(blob, &mut out.forces)?;
+        c.nonlinear = nonlinear;
+    }
+    Ok(true)
+}
+
+/// The end of the merge: records the last weld; `None` when a computed measurement has no
+/// compact form.
+fn scan_end(cur: Option<Current>, mut out: Scanned) -> Option<Scanned> {
+    if let Some(c) = &cur {
+        if !push(c, &mut out) {
+            return None;
+        }
+    }
+    Some(out)
+}
+
+/// The PostgreSQL scan of [`load_compact`].
+mod pg {
+    use super::{scan_end, scan_row, Nonlinear, PopulationFilter, ScanRow, Scanned, StoreError};
+    use futures_util::TryStreamExt;
+    use sqlx::postgres::PgPool;
+    use sqlx::{PgConnection, Row};
+
+    /// The scan and the stale count, in one read-only repeatable-read transaction (so of one
+    /// snapshot, as on SQLite).
+    pub(super) async fn scan_counted(
+        pool: &PgPool,
+        f: &PopulationFilter,
+    ) -> Result<(Option<Scanned>, usize), StoreError> {
+        let mut tx = pool
+            .begin_with("BEGIN ISOLATION LEVEL REPEATABLE READ, READ ONLY")
+            .await?;
+        let scanned = scan(&mut tx, f).await?;
+        let stale = match scanned {
+            Some(_) => super::super::staleness::count_stale_latest(&mut *tx, f).await?,
+            None => 0,
+        };
+        tx.rollback().await?;
+        Ok((scanned, stale))
+    }
+
+    /// The statement of [`scan`]: every measurement of the filter (the index
+    /// `measurements_latest`: an index-only scan when it carries the rowid, as every SQLite
+    /// index does) merge-joined with its compact form (the primary key of
+    /// `measurement_forces`), in their common order, so nothing is sorted or hashed; the
+    /// filter is repeated on `f` so that its scan starts where the filter does. Sections as
+    /// `= ANY($1)`, not `IN ($1)`: one section in an `IN` list becomes an equality constant
+    /// that PostgreSQL then drops from the merge order, and it would sort `measurement_forces`
+    /// instead of reading its primary key in order.
+    pub(super) fn sql(f: &PopulationFilter) -> String {
+        let mut conds: Vec<String> = Vec::new();
+        let mut n = 0;
+        if !f.section_ids.is_empty() {
+            n += 1;
+            conds.push(format!("section_id = ANY(${n})"));
+        }
+        if f.measured_from.is_some() {
+            n += 1;
+            conds.push(format!("measured_at >= ${n}"));
+        }
+        if f.measured_to.is_some() {
+            n += 1;
+            conds.push(format!("measured_at <= ${n}"));
+        }
+        let on =
+            |alias: &str| -> String { conds.iter().map(|c| format!(" AND {alias}.{c}")).collect() };
+        let (on_m, on_f) = (on("m"), on("f"));
+        format!(
+            "SELECT m.section_id, m.weld_id, m.rowid, m.max_abs_inclination_mrad, \
+             m.computed_at IS NOT NULL, f.forces, f.nonlinear_line_speed, f.nonlinear_any_speed \
+             FROM measurements m LEFT JOIN measurement_forces f \
+             ON f.section_id = m.section_id AND f.weld_id = m.weld_id \
+             AND f.measured_at = m.measured_at AND f.measurement_id = m.measurement_id{on_f} \
+             WHERE 1 = 1{on_m} \
+             ORDER BY m.section_id, m.weld_id, m.measured_at, m.measurement_id"
+        )
+    }
+
+    /// Scans the filtered population, streamed; `None` when a computed measurement has no
+    /// compact form.
+    pub(super) async fn scan(
+        conn: &mut PgConnection,
+        f: &PopulationFilter,
+    ) -> Result<Option<Scanned>, StoreError> {
+        let sql = sql(f);
+        let mut q = sqlx::query(&sql);
+        if !f.section_ids.is_empty() {
+            q = q.bind(f.section_ids.as_slice());
+        }
+        if let Some(from) = &f.measured_from {
+            q = q.bind(from.as_str());
+        }
+        if let Some(to) = &f.measured_to {
+            q = q.bind(to.as_str());
+        }
+        let mut rows = q.fetch(&mut *conn);
+        let mut out = Scanned::default();
+        let mut cur = None;
+        while let Some(row) = rows.try_next().await? {
+            let section: &str = row.try_get(0)?;
+            let weld: &str = row.try_get(1)?;
+            let forces = match row.try_get::<Option<&[u8]>, _>(5)? {
+                Some(blob) => Some((
+                    blob,
+                    Nonlinear {
+                        line_speed: row.try_get::<Option<i64>, _>(6)?.unwrap_or(0) != 0,
+                        any_speed: row.try_get::<Option<i64>, _>(7)?.unwrap_or(0) != 0,
+                    },
+                )),
+                None => None,
+            };
+            let scanned = ScanRow {
+                section: section.as_bytes(),
+                weld: weld.as_bytes(),
+                rowid: row.try_get(2)?,
+                inc: row.try_get(3)?,
+                computed: row.try_get(4)?,
+            };
+            if !scan_row(&mut cur, &mut out, scanned, forces)? {
+                return Ok(None);
+            }
+        }
+        Ok(scan_end(cur, out))
     }
 }
 
@@ -736,7 +995,7 @@ fn assemble(s: Scanned) -> Population {
 /// Statement stepping through the SQLite C API on a connection locked out of sqlx.
 mod raw {
     use super::{
-        decode_into, filter_sql, Nonlinear, PopulationFilter, Scanned, ScannedWeld, StoreError,
+        filter_sql, scan_end, scan_row, Nonlinear, PopulationFilter, ScanRow, Scanned, StoreError,
     };
     use libsqlite3_sys as ffi;
     use sqlx::sqlite::LockedSqliteHandle;
@@ -856,35 +1115,6 @@ mod raw {
         }
     }
 
-    /// The latest measurement so far of the weld being scanned.
-    #[derive(Default)]
-    struct Current {
-        section: Vec<u8>,
-        weld: Vec<u8>,
-        rowid: i64,
-        inc: f64,
-        computed: bool,
-        has_forces: bool,
-        forces_start: usize,
-        nonlinear: Nonlinear,
-    }
-
-    /// Records the weld of `cur`; false when its latest measurement is computed but has no
-    /// compact form.
-    fn push(cur: &Current, out: &mut Scanned) -> bool {
-        if cur.computed && !cur.has_forces {
-            return false;
-        }
-        out.welds.push(ScannedWeld {
-            rowid: cur.rowid,
-            inc: cur.inc,
-            pending: !cur.computed,
-            forces: cur.forces_start..out.forces.len(),
-            nonlinear: cur.nonlinear,
-        });
-        true
-    }
-
     /// Scans the filtered population; `None` when a computed measurement has no compact form.
     /// The caller holds a read transaction on the locked connection.
     ///
@@ -919,46 +1149,32 @@ mod raw {
         )?;
         let mut out = Scanned::default();
         let mut b_row = b.step()?;
-        let mut cur: Option<Current> = None;
+        let mut cur = None;
         while a.step()? {
-            let same_weld = cur
-                .as_ref()
-                .is_some_and(|c| a.bytes(0) == c.section && a.bytes(1) == c.weld);
-            if let (false, Some(c)) = (same_weld, &cur) {
-                if !push(c, &mut out) {
-                    return Ok(None);
-                }
+            let has_forces = b_row && b.bytes(0) == a.bytes(2);
+            let forces = has_forces.then(|| {
+                (
+                    b.bytes(1),
+                    Nonlinear {
+                        line_speed: b.int64(2) != 0,
+                        any_speed: b.int64(3) != 0,
+                    },
+                )
+            });
+            let row = ScanRow {
+                section: a.bytes(0),
+                weld: a.bytes(1),
+                rowid: a.int64(3),
+                inc: a.double(4),
+                computed: a.int64(5) != 0,
+            };
+            if !scan_row(&mut cur, &mut out, row, forces)? {
+                return Ok(None);
             }
-            let c = cur.get_or_insert_with(Current::default);
-            if same_weld {
-                // A later measurement of the same weld replaces the previous one.
-                out.forces.truncate(c.forces_start);
-            } else {
-                c.section.clear();
-                c.section.extend_from_slice(a.bytes(0));
-                c.weld.clear();
-                c.weld.extend_from_slice(a.bytes(1));
-            }
-            c.forces_start = out.forces.len();
-            c.rowid = a.int64(3);
-            c.inc = a.double(4);
-            c.computed = a.int64(5) != 0;
-            c.has_forces = b_row && b.bytes(0) == a.bytes(2);
-            c.nonlinear = Nonlinear::default();
-            if c.has_forces {
-                decode_into(b.bytes(1), &mut out.forces)?;
-                c.nonlinear = Nonlinear {
-                    line_speed: b.int64(2) != 0,
-                    any_speed: b.int64(3) != 0,
-                };
+            if has_forces {
                 b_row = b.step()?;
             }
         }
-        if let Some(c) = &cur {
-            if !push(c, &mut out) {
-                return Ok(None);
-            }
-        }
-        Ok(Some(out))
+        Ok(scan_end(cur, out))
     }
 }

@@ -1,10 +1,10 @@
 //! Track sections and their model parameters.
 
+use super::db::{on, Ex};
 use super::StoreError;
 use crate::model::{ContactChoice, ModelParams, TrackParams, VehicleParams};
 use crate::stats::LevelScheme;
 use serde::{Deserialize, Serialize};
-use sqlx::{Executor, Sqlite, SqliteConnection, SqlitePool};
 
 /// A stored track section (edge units; parameters SI with the unit in each field name).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -93,87 +93,92 @@ fn json(v: &impl Serialize) -> Result<String, StoreError> {
 }
 
 /// Inserts a new section; `false` when the id is taken.
-pub async fn insert<'e, E: Executor<'e, Database = Sqlite>>(
-    db: E,
-    s: &Section,
-) -> Result<bool, StoreError> {
-    let r = sqlx::query(
+pub async fn insert(ex: impl Into<Ex<'_>>, s: &Section) -> Result<bool, StoreError> {
+    let (vehicle, track) = (json(&s.vehicle)?, json(&s.track)?);
+    let levels = s.levels.as_ref().map(json).transpose()?;
+    let r = on!(ex, c => sqlx::query(
         "INSERT INTO sections (section_id, name, line_speed_kmh, rail, vehicle, track, contact_model,
                                levels, created_at, updated_at)
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (section_id) DO NOTHING",
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10) ON CONFLICT (section_id) DO NOTHING",
     )
     .bind(&s.section_id)
     .bind(&s.name)
     .bind(s.line_speed_kmh)
     .bind(&s.rail)
-    .bind(json(&s.vehicle)?)
-    .bind(json(&s.track)?)
+    .bind(&vehicle)
+    .bind(&track)
     .bind(s.contact_model.map(ContactChoice::as_str))
-    .bind(s.levels.as_ref().map(json).transpose()?)
+    .bind(&levels)
     .bind(&s.created_at)
     .bind(&s.updated_at)
-    .execute(db)
-    .await?;
-    Ok(r.rows_affected() == 1)
+    .execute(&mut *c)
+    .await?
+    .rows_affected());
+    Ok(r == 1)
 }
 
 /// Rewrites a section's mutable fields, on the caller's transaction; when the line speed
 /// changes, the line-speed summaries of its welds follow in it (empty until the
 /// re-computation writes results at the new speed).
-pub async fn update(conn: &mut SqliteConnection, s: &Section) -> Result<(), StoreError> {
-    sqlx::query(
-        "UPDATE sections SET name = ?, line_speed_kmh = ?, rail = ?, vehicle = ?, track = ?,
-                contact_model = ?, levels = ?, updated_at = ?
-         WHERE section_id = ?",
-    )
-    .bind(&s.name)
-    .bind(s.line_speed_kmh)
-    .bind(&s.rail)
-    .bind(json(&s.vehicle)?)
-    .bind(json(&s.track)?)
-    .bind(s.contact_model.map(ContactChoice::as_str))
-    .bind(s.levels.as_ref().map(json).transpose()?)
-    .bind(&s.updated_at)
-    .bind(&s.section_id)
-    .execute(&mut *conn)
-    .await?;
-    super::welds::refresh_line_speed(conn, &s.section_id).await?;
+pub async fn update(ex: impl Into<Ex<'_>>, s: &Section) -> Result<(), StoreError> {
+    let (vehicle, track) = (json(&s.vehicle)?, json(&s.track)?);
+    let levels = s.levels.as_ref().map(json).transpose()?;
+    on!(ex, c => {
+        sqlx::query(
+            "UPDATE sections SET name = $1, line_speed_kmh = $2, rail = $3, vehicle = $4,
+                    track = $5, contact_model = $6, levels = $7, updated_at = $8
+             WHERE section_id = $9",
+        )
+        .bind(&s.name)
+        .bind(s.line_speed_kmh)
+        .bind(&s.rail)
+        .bind(&vehicle)
+        .bind(&track)
+        .bind(s.contact_model.map(ContactChoice::as_str))
+        .bind(&levels)
+        .bind(&s.updated_at)
+        .bind(&s.section_id)
+        .execute(&mut *c)
+        .await?;
+        super::welds::refresh_line_speed(&mut *c, &s.section_id).await?;
+    });
     Ok(())
 }
 
 /// One section by id.
-pub async fn get<'e, E: Executor<'e, Database = Sqlite>>(
-    db: E,
-    section_id: &str,
-) -> Result<Option<Section>, StoreError> {
-    let row: Option<SectionRow> = sqlx::query_as(&format!(
-        "SELECT {COLUMNS} FROM sections WHERE section_id = ?"
+pub async fn get(ex: impl Into<Ex<'_>>, section_id: &str) -> Result<Option<Section>, StoreError> {
+    let row: Option<SectionRow> = on!(ex, c => sqlx::query_as(&format!(
+        "SELECT {COLUMNS} FROM sections WHERE section_id = $1"
     ))
     .bind(section_id)
-    .fetch_optional(db)
-    .await?;
+    .fetch_optional(&mut *c)
+    .await?);
     row.map(Section::try_from).transpose()
 }
 
 /// Sections in id order, `limit` from `offset`.
-pub async fn list(pool: &SqlitePool, limit: i64, offset: i64) -> Result<Vec<Section>, StoreError> {
-    let rows: Vec<SectionRow> = sqlx::query_as(&format!(
-        "SELECT {COLUMNS} FROM sections ORDER BY section_id LIMIT ? OFFSET ?"
+pub async fn list(
+    ex: impl Into<Ex<'_>>,
+    limit: i64,
+    offset: i64,
+) -> Result<Vec<Section>, StoreError> {
+    let rows: Vec<SectionRow> = on!(ex, c => sqlx::query_as(&format!(
+        "SELECT {COLUMNS} FROM sections ORDER BY section_id LIMIT $1 OFFSET $2"
     ))
     .bind(limit)
     .bind(offset)
-    .fetch_all(pool)
-    .await?;
+    .fetch_all(&mut *c)
+    .await?);
     rows.into_iter().map(Section::try_from).collect()
 }
 
 /// Counts of a section's stored measurements and distinct welds.
-pub async fn counts(pool: &SqlitePool, section_id: &str) -> Result<(i64, i64), StoreError> {
-    let (m, w): (i64, i64) = sqlx::query_as(
-        "SELECT COUNT(*), COUNT(DISTINCT weld_id) FROM measurements WHERE section_id = ?",
+pub async fn counts(ex: impl Into<Ex<'_>>, section_id: &str) -> Result<(i64, i64), StoreError> {
+    let (m, w): (i64, i64) = on!(ex, c => sqlx::query_as(
+        "SELECT COUNT(*), COUNT(DISTINCT weld_id) FROM measurements WHERE section_id = $1",
     )
     .bind(section_id)
-    .fetch_one(pool)
-    .await?;
+    .fetch_one(&mut *c)
+    .await?);
     Ok((m, w))
 }

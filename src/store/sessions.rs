@@ -3,10 +3,10 @@
 //! expires after a fixed lifetime, and is deleted on sign-out and when its token is revoked.
 //! Only the SHA-256 of the id is stored, so a copy of the database holds no usable cookie.
 
+use super::db::{on, Db, Ex};
 use super::tokens::{Scope, TokenInfo};
 use super::{begin_write, now_text, now_unix, random_hex, StoreError};
 use sha2::{Digest, Sha256};
-use sqlx::{Executor, Sqlite, SqlitePool};
 use std::time::Duration;
 
 /// Random bytes of a session id (256 bits: guessing one is hopeless).
@@ -36,62 +36,60 @@ struct SessionRow {
 /// Creates a session for `token` valid for `ttl`, purging expired sessions and the oldest
 /// ones of this token beyond [`MAX_SESSIONS_PER_TOKEN`]. Returns the session id (shown once,
 /// to go into the cookie).
-pub async fn create(
-    pool: &SqlitePool,
-    token: &TokenInfo,
-    ttl: Duration,
-) -> Result<String, StoreError> {
+pub async fn create(db: &Db, token: &TokenInfo, ttl: Duration) -> Result<String, StoreError> {
     let id = random_hex(SESSION_ID_BYTES);
     let hash = digest(&id);
     let now = now_unix();
     let expires_at = now.saturating_add(i64::try_from(ttl.as_secs()).unwrap_or(i64::MAX));
-    let mut tx = begin_write(pool).await?;
+    let mut tx = begin_write(db).await?;
     // Clean-up rides on sign-in: sessions are made rarely, and this keeps the table at the
     // live sessions without a background task.
-    purge_expired_with(&mut *tx, now).await?;
-    sqlx::query(
-        "INSERT INTO sessions (session_sha256, token_id, scope, created_at, expires_at) \
-         VALUES (?, ?, ?, ?, ?)",
-    )
-    .bind(&hash)
-    .bind(&token.token_id)
-    .bind(token.scope.as_str())
-    .bind(now_text())
-    .bind(expires_at)
-    .execute(&mut *tx)
-    .await?;
-    // Keep the new session and the newest others (every session has the same lifetime, so
-    // the latest expiry is the newest; ties within a second may go either way).
-    sqlx::query(
-        "DELETE FROM sessions WHERE token_id = ?1 AND session_sha256 <> ?2 \
-         AND session_sha256 NOT IN (SELECT session_sha256 FROM sessions \
-           WHERE token_id = ?1 AND session_sha256 <> ?2 ORDER BY expires_at DESC LIMIT ?3)",
-    )
-    .bind(&token.token_id)
-    .bind(&hash)
-    .bind(MAX_SESSIONS_PER_TOKEN - 1)
-    .execute(&mut *tx)
-    .await?;
+    purge_expired_with(&mut tx, now).await?;
+    on!(&mut tx, c => {
+        sqlx::query(
+            "INSERT INTO sessions (session_sha256, token_id, scope, created_at, expires_at) \
+             VALUES ($1, $2, $3, $4, $5)",
+        )
+        .bind(&hash)
+        .bind(&token.token_id)
+        .bind(token.scope.as_str())
+        .bind(now_text())
+        .bind(expires_at)
+        .execute(&mut *c)
+        .await?;
+        // Keep the new session and the newest others (every session has the same lifetime,
+        // so the latest expiry is the newest; ties within a second may go either way).
+        sqlx::query(
+            "DELETE FROM sessions WHERE token_id = $1 AND session_sha256 <> $2 \
+             AND session_sha256 NOT IN (SELECT session_sha256 FROM sessions \
+               WHERE token_id = $1 AND session_sha256 <> $2 ORDER BY expires_at DESC LIMIT $3)",
+        )
+        .bind(&token.token_id)
+        .bind(&hash)
+        .bind(MAX_SESSIONS_PER_TOKEN - 1)
+        .execute(&mut *c)
+        .await?;
+    });
     tx.commit().await?;
     Ok(id)
 }
 
 /// The token behind a presented session id, when the session exists, has not expired, and
 /// its token is unrevoked and still of the session's scope. The scope is the session's.
-pub async fn verify(pool: &SqlitePool, id: &str) -> Result<Option<TokenInfo>, StoreError> {
+pub async fn verify(ex: impl Into<Ex<'_>>, id: &str) -> Result<Option<TokenInfo>, StoreError> {
     if !well_formed(id) {
         return Ok(None);
     }
-    let row: Option<SessionRow> = sqlx::query_as(
+    let row: Option<SessionRow> = on!(ex, c => sqlx::query_as(
         "SELECT t.token_id, t.name, s.scope, t.created_at FROM sessions s \
          JOIN tokens t ON t.token_id = s.token_id \
-         WHERE s.session_sha256 = ? AND s.expires_at > ? \
+         WHERE s.session_sha256 = $1 AND s.expires_at > $2 \
            AND t.revoked_at IS NULL AND t.scope = s.scope",
     )
     .bind(digest(id))
     .bind(now_unix())
-    .fetch_optional(pool)
-    .await?;
+    .fetch_optional(&mut *c)
+    .await?);
     row.map(|r| {
         Ok(TokenInfo {
             scope: r.scope.parse::<Scope>().map_err(StoreError::Corrupt)?,
@@ -105,50 +103,49 @@ pub async fn verify(pool: &SqlitePool, id: &str) -> Result<Option<TokenInfo>, St
 }
 
 /// Ends a session (sign-out); `false` when no session has that id.
-pub async fn revoke(pool: &SqlitePool, id: &str) -> Result<bool, StoreError> {
+pub async fn revoke(ex: impl Into<Ex<'_>>, id: &str) -> Result<bool, StoreError> {
     if !well_formed(id) {
         return Ok(false);
     }
-    let r = sqlx::query("DELETE FROM sessions WHERE session_sha256 = ?")
+    let r = on!(ex, c => sqlx::query("DELETE FROM sessions WHERE session_sha256 = $1")
         .bind(digest(id))
-        .execute(pool)
-        .await?;
-    Ok(r.rows_affected() > 0)
+        .execute(&mut *c)
+        .await?
+        .rows_affected());
+    Ok(r > 0)
 }
 
 /// Deletes every session of a token (on its revocation); returns how many there were.
-pub async fn revoke_for_token<'e, E>(db: E, token_id: &str) -> Result<u64, StoreError>
-where
-    E: Executor<'e, Database = Sqlite>,
-{
-    let r = sqlx::query("DELETE FROM sessions WHERE token_id = ?")
+pub async fn revoke_for_token(ex: impl Into<Ex<'_>>, token_id: &str) -> Result<u64, StoreError> {
+    Ok(
+        on!(ex, c => sqlx::query("DELETE FROM sessions WHERE token_id = $1")
         .bind(token_id)
-        .execute(db)
-        .await?;
-    Ok(r.rows_affected())
+        .execute(&mut *c)
+        .await?
+        .rows_affected()),
+    )
 }
 
 /// Deletes expired sessions; returns how many.
-pub async fn purge_expired(pool: &SqlitePool) -> Result<u64, StoreError> {
-    purge_expired_with(pool, now_unix()).await
+pub async fn purge_expired(ex: impl Into<Ex<'_>>) -> Result<u64, StoreError> {
+    purge_expired_with(ex, now_unix()).await
 }
 
-async fn purge_expired_with<'e, E>(db: E, now: i64) -> Result<u64, StoreError>
-where
-    E: Executor<'e, Database = Sqlite>,
-{
-    let r = sqlx::query("DELETE FROM sessions WHERE expires_at <= ?")
+async fn purge_expired_with(ex: impl Into<Ex<'_>>, now: i64) -> Result<u64, StoreError> {
+    Ok(
+        on!(ex, c => sqlx::query("DELETE FROM sessions WHERE expires_at <= $1")
         .bind(now)
-        .execute(db)
-        .await?;
-    Ok(r.rows_affected())
+        .execute(&mut *c)
+        .await?
+        .rows_affected()),
+    )
 }
 
 /// Sessions stored (live or not yet purged), for tests and metrics.
-pub async fn count(pool: &SqlitePool) -> Result<i64, StoreError> {
-    let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM sessions")
-        .fetch_one(pool)
-        .await?;
+pub async fn count(ex: impl Into<Ex<'_>>) -> Result<i64, StoreError> {
+    let (n,): (i64,) = on!(ex, c => sqlx::query_as("SELECT COUNT(*) FROM sessions")
+        .fetch_one(&mut *c)
+        .await?);
     Ok(n)
 }
 

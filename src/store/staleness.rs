@@ -4,31 +4,35 @@
 //! and at start-up).
 //!
 //! A measurement is stale when `computed_at IS NOT NULL AND s.model_fingerprint IS NOT NULL
-//! AND m.model_fingerprint IS NOT s.model_fingerprint`. The queries below find those rows as
+//! AND m.model_fingerprint IS DISTINCT FROM s.model_fingerprint`. The queries below find those rows as
 //! three ranges of the index `measurements_model (section_id, model_fingerprint)` around each
 //! section's fingerprint (NULL, below, above): when nothing is stale they cost a few index
 //! seeks per section, not a pass over the measurements. (The single condition
-//! `IS NOT s.model_fingerprint` reads every computed row of the section: 20 ms instead of
+//! `IS DISTINCT FROM s.model_fingerprint` reads every computed row of the section: 20 ms instead of
 //! 1 ms for 100 000 measurements.)
 
+use super::db::{on, Ex};
 use super::population::PopulationFilter;
 use super::StoreError;
-use sqlx::{Executor, QueryBuilder, Sqlite, SqliteConnection};
+use sqlx::QueryBuilder;
 
 /// The SQL expression "the results of measurement `m` are stale" for a query that joins the
-/// section as `s` (row by row, for answers about a few rows).
+/// section as `s` (row by row, for answers about a few rows). A boolean (decode as `bool`).
 pub const STALE_EXPR: &str = "(m.computed_at IS NOT NULL AND s.model_fingerprint IS NOT NULL \
-     AND m.model_fingerprint IS NOT s.model_fingerprint)";
+     AND m.model_fingerprint IS DISTINCT FROM s.model_fingerprint)";
 
 /// The three index ranges of stale measurements, each branch selecting `columns` of
 /// `measurements m JOIN sections s`, with `extra` (`AND ...` on `m` or `s`) pushed into each.
-/// `CROSS JOIN` keeps the sections as the outer loop (SQLite's planner, without statistics,
-/// otherwise scans the whole index and looks the section up per row: 70 ms instead of 0.1 ms
-/// for 100 000 current measurements).
-fn push_stale_union(
-    qb: &mut QueryBuilder<'_, Sqlite>,
+/// SQLite: `CROSS JOIN` keeps the sections as the outer loop (SQLite's planner, without
+/// statistics, otherwise scans the whole index and looks the section up per row: 70 ms instead
+/// of 0.1 ms for 100 000 current measurements). PostgreSQL (`pg`): the same outer loop over
+/// the sections, as a lateral subquery (the partial index `measurements_model` exists there
+/// too).
+fn push_stale_union<DB: sqlx::Database>(
+    qb: &mut QueryBuilder<'_, DB>,
+    pg: bool,
     columns: &str,
-    mut extra: impl FnMut(&mut QueryBuilder<'_, Sqlite>),
+    mut extra: impl FnMut(&mut QueryBuilder<'_, DB>),
 ) {
     let ranges = [
         "m.model_fingerprint < s.model_fingerprint",
@@ -39,73 +43,91 @@ fn push_stale_union(
         if i > 0 {
             qb.push(" UNION ALL ");
         }
-        qb.push(format_args!(
-            "SELECT {columns} FROM sections s CROSS JOIN measurements m INDEXED BY measurements_model \
-             ON m.section_id = s.section_id AND {range} WHERE m.computed_at IS NOT NULL"
-        ));
+        if pg {
+            // A lateral subquery per section (OFFSET 0 keeps the planner from flattening it
+            // into a join): each range is an index range of `measurements_model` for that
+            // section's fingerprint. As a plain join the custom plans of the first executions
+            // scanned `measurements` twice (170–600 ms at 100 000 rows).
+            qb.push(format_args!(
+                "SELECT {columns} FROM sections s CROSS JOIN LATERAL (SELECT m.measurement_id, \
+                 m.section_id, m.weld_id, m.measured_at, m.computed_at, m.rowid, \
+                 m.model_fingerprint FROM measurements m WHERE m.section_id = s.section_id \
+                 AND {range} AND m.computed_at IS NOT NULL OFFSET 0) m WHERE true"
+            ));
+        } else {
+            qb.push(format_args!(
+                "SELECT {columns} FROM sections s \
+                 CROSS JOIN measurements m INDEXED BY measurements_model \
+                 ON m.section_id = s.section_id AND {range} WHERE m.computed_at IS NOT NULL"
+            ));
+        }
         extra(qb);
     }
 }
 
 /// How many measurements (every one, not only the latest of each weld) have stale results,
 /// in one section or in the whole database.
-pub async fn count_stale<'e, E: Executor<'e, Database = Sqlite>>(
-    db: E,
+pub async fn count_stale(
+    ex: impl Into<Ex<'_>>,
     section_id: Option<&str>,
 ) -> Result<i64, StoreError> {
-    let mut qb = QueryBuilder::<Sqlite>::new("SELECT COUNT(*) FROM (");
-    push_stale_union(&mut qb, "m.measurement_id", |qb| {
-        if let Some(s) = section_id {
-            qb.push(" AND s.section_id = ").push_bind(s.to_string());
-        }
+    let (n,): (i64,) = on!(ex, c => {
+        let mut qb = QueryBuilder::<Backend>::new("SELECT COUNT(*) FROM (");
+        push_stale_union(&mut qb, PG, "m.measurement_id", |qb| {
+            if let Some(s) = section_id {
+                qb.push(" AND s.section_id = ").push_bind(s.to_string());
+            }
+        });
+        qb.push(") st");
+        qb.build_query_as().fetch_one(&mut *c).await?
     });
-    qb.push(")");
-    let (n,): (i64,) = qb.build_query_as().fetch_one(db).await?;
     Ok(n)
 }
 
 /// How many measurements of the population `f` selects (the latest measurement of each weld,
 /// within the date range) have stale results: the stale measurements of the filter, each
 /// checked for a later one of its weld in the range (one index lookup per stale row).
-pub async fn count_stale_latest<'e, E: Executor<'e, Database = Sqlite>>(
-    db: E,
+pub async fn count_stale_latest(
+    ex: impl Into<Ex<'_>>,
     f: &PopulationFilter,
 ) -> Result<usize, StoreError> {
-    let mut qb = QueryBuilder::<Sqlite>::new("SELECT COUNT(*) FROM (");
-    push_stale_union(&mut qb, "m.measurement_id", |qb| {
-        if !f.section_ids.is_empty() {
-            qb.push(" AND s.section_id IN (");
-            let mut sep = qb.separated(", ");
-            for s in &f.section_ids {
-                sep.push_bind(s.clone());
+    let (n,): (i64,) = on!(ex, c => {
+        let mut qb = QueryBuilder::<Backend>::new("SELECT COUNT(*) FROM (");
+        push_stale_union(&mut qb, PG, "m.measurement_id", |qb| {
+            if !f.section_ids.is_empty() {
+                qb.push(" AND s.section_id IN (");
+                let mut sep = qb.separated(", ");
+                for s in &f.section_ids {
+                    sep.push_bind(s.clone());
+                }
+                qb.push(")");
             }
-            qb.push(")");
-        }
-        let range = |qb: &mut QueryBuilder<'_, Sqlite>, alias: &str| {
-            if let Some(from) = &f.measured_from {
-                qb.push(format_args!(" AND {alias}.measured_at >= "))
-                    .push_bind(from.clone());
-            }
-            if let Some(to) = &f.measured_to {
-                qb.push(format_args!(" AND {alias}.measured_at <= "))
-                    .push_bind(to.clone());
-            }
-        };
-        range(qb, "m");
-        // The population's "latest": no later measurement of the weld within the range
-        // (largest measured_at, ties by largest measurement_id).
-        qb.push(
-            " AND NOT EXISTS (SELECT 1 FROM measurements m2 \
-             WHERE m2.section_id = m.section_id AND m2.weld_id = m.weld_id",
-        );
-        range(qb, "m2");
-        qb.push(
-            " AND (m2.measured_at > m.measured_at \
-             OR (m2.measured_at = m.measured_at AND m2.measurement_id > m.measurement_id)))",
-        );
+            let range = |qb: &mut QueryBuilder<'_, Backend>, alias: &str| {
+                if let Some(from) = &f.measured_from {
+                    qb.push(format_args!(" AND {alias}.measured_at >= "))
+                        .push_bind(from.clone());
+                }
+                if let Some(to) = &f.measured_to {
+                    qb.push(format_args!(" AND {alias}.measured_at <= "))
+                        .push_bind(to.clone());
+                }
+            };
+            range(qb, "m");
+            // The population's "latest": no later measurement of the weld within the range
+            // (largest measured_at, ties by largest measurement_id).
+            qb.push(
+                " AND NOT EXISTS (SELECT 1 FROM measurements m2 \
+                 WHERE m2.section_id = m.section_id AND m2.weld_id = m.weld_id",
+            );
+            range(qb, "m2");
+            qb.push(
+                " AND (m2.measured_at > m.measured_at \
+                 OR (m2.measured_at = m.measured_at AND m2.measurement_id > m.measurement_id)))",
+            );
+        });
+        qb.push(") st");
+        qb.build_query_as().fetch_one(&mut *c).await?
     });
-    qb.push(")");
-    let (n,): (i64,) = qb.build_query_as().fetch_one(db).await?;
     Ok(usize::try_from(n).unwrap_or(0))
 }
 
@@ -113,23 +135,27 @@ pub async fn count_stale_latest<'e, E: Executor<'e, Database = Sqlite>>(
 /// (section_id, measurement_ids in storage order): what a start-up must queue. One pass over
 /// the stale index ranges (see the module documentation), one task lookup per stale row.
 pub async fn stale_unqueued(
-    conn: &mut SqliteConnection,
+    ex: impl Into<Ex<'_>>,
 ) -> Result<Vec<(String, Vec<String>)>, StoreError> {
-    let mut qb = QueryBuilder::<Sqlite>::new("SELECT section_id, measurement_id FROM (");
-    push_stale_union(
-        &mut qb,
-        "m.section_id, m.measurement_id, m.rowid AS mrow",
-        |_| {},
-    );
-    // A queued or running task computes with the current model (workers read the section's
-    // parameters and the service's settings when they compute): nothing more to queue.
-    // `NOT IN` builds the set of those measurements once (from `tasks_status`); a `NOT EXISTS`
-    // per stale row read each of its tasks instead, 5x slower for 95 000 stale rows.
-    qb.push(
-        ") st WHERE st.measurement_id NOT IN (SELECT t.measurement_id FROM tasks t \
-         WHERE t.status IN ('queued', 'running')) ORDER BY section_id, mrow",
-    );
-    let rows: Vec<(String, String)> = qb.build_query_as().fetch_all(&mut *conn).await?;
+    let rows: Vec<(String, String)> = on!(ex, c => {
+        let mut qb = QueryBuilder::<Backend>::new("SELECT section_id, measurement_id FROM (");
+        push_stale_union(
+            &mut qb,
+            PG,
+            "m.section_id, m.measurement_id, m.rowid AS mrow",
+            |_| {},
+        );
+        // A queued or running task computes with the current model (workers read the section's
+        // parameters and the service's settings when they compute): nothing more to queue.
+        // `NOT IN` builds the set of those measurements once (from `tasks_status`); a
+        // `NOT EXISTS` per stale row read each of its tasks instead, 5x slower for 95 000
+        // stale rows.
+        qb.push(
+            ") st WHERE st.measurement_id NOT IN (SELECT t.measurement_id FROM tasks t \
+             WHERE t.status IN ('queued', 'running')) ORDER BY section_id, mrow",
+        );
+        qb.build_query_as().fetch_all(&mut *c).await?
+    });
     let mut out: Vec<(String, Vec<String>)> = Vec::new();
     for (section, id) in rows {
         match out.last_mut() {
@@ -142,13 +168,13 @@ pub async fn stale_unqueued(
 
 /// Every section's id and the fingerprint its results should have (NULL until first set).
 pub async fn section_fingerprints(
-    conn: &mut SqliteConnection,
+    ex: impl Into<Ex<'_>>,
 ) -> Result<Vec<(String, Option<String>)>, StoreError> {
-    Ok(
-        sqlx::query_as("SELECT section_id, model_fingerprint FROM sections ORDER BY section_id")
-            .fetch_all(&mut *conn)
-            .await?,
+    Ok(on!(ex, c => sqlx::query_as(
+        "SELECT section_id, model_fingerprint FROM sections ORDER BY section_id"
     )
+    .fetch_all(&mut *c)
+    .await?))
 }
 
 /// Sets the fingerprint a section's results should have, on the caller's transaction, and
@@ -156,45 +182,49 @@ pub async fn section_fingerprints(
 /// rows of `welds`, no lookup: each row keeps its measurement's fingerprint). Returns whether
 /// it changed.
 pub async fn set_section_fingerprint(
-    conn: &mut SqliteConnection,
+    ex: impl Into<Ex<'_>>,
     section_id: &str,
     fingerprint: &str,
 ) -> Result<bool, StoreError> {
-    let changed = sqlx::query(
-        "UPDATE sections SET model_fingerprint = ?2 \
-         WHERE section_id = ?1 AND model_fingerprint IS NOT ?2",
-    )
-    .bind(section_id)
-    .bind(fingerprint)
-    .execute(&mut *conn)
-    .await?
-    .rows_affected()
-        > 0;
-    if changed {
-        // The same rule as `store::welds::REFRESH`; only rows whose flag flips are written.
-        sqlx::query(
-            "UPDATE welds SET stale = (computed_at IS NOT NULL AND model_fingerprint IS NOT ?2) \
-             WHERE section_id = ?1 \
-               AND stale IS NOT (computed_at IS NOT NULL AND model_fingerprint IS NOT ?2)",
+    let changed = on!(ex, c => {
+        let changed = sqlx::query(
+            "UPDATE sections SET model_fingerprint = $2 \
+             WHERE section_id = $1 AND model_fingerprint IS DISTINCT FROM $2",
         )
         .bind(section_id)
         .bind(fingerprint)
-        .execute(&mut *conn)
-        .await?;
-    }
+        .execute(&mut *c)
+        .await?
+        .rows_affected()
+            > 0;
+        if changed {
+            super::welds::lock_sections(&mut *c, [section_id]).await?;
+            // The same rule as `store::welds::REFRESH`; only rows whose flag flips are written.
+            sqlx::query(
+                "UPDATE welds SET stale = CASE WHEN computed_at IS NOT NULL \
+                   AND model_fingerprint IS DISTINCT FROM $2 THEN 1 ELSE 0 END \
+                 WHERE section_id = $1 \
+                   AND stale IS DISTINCT FROM (CASE WHEN computed_at IS NOT NULL \
+                     AND model_fingerprint IS DISTINCT FROM $2 THEN 1 ELSE 0 END)",
+            )
+            .bind(section_id)
+            .bind(fingerprint)
+            .execute(&mut *c)
+            .await?;
+        }
+        changed
+    });
     Ok(changed)
 }
 
 /// How many welds of a section list a current measurement with stale results (the rows of
 /// its maintenance list marked `stale`), from the partial index `welds_stale`.
-pub async fn count_stale_welds<'e, E: Executor<'e, Database = Sqlite>>(
-    db: E,
-    section_id: &str,
-) -> Result<i64, StoreError> {
-    let (n,): (i64,) =
-        sqlx::query_as("SELECT COUNT(*) FROM welds WHERE section_id = ? AND stale = 1")
-            .bind(section_id)
-            .fetch_one(db)
-            .await?;
+pub async fn count_stale_welds(ex: impl Into<Ex<'_>>, section_id: &str) -> Result<i64, StoreError> {
+    let (n,): (i64,) = on!(ex, c => sqlx::query_as(
+        "SELECT COUNT(*) FROM welds WHERE section_id = $1 AND stale = 1"
+    )
+    .bind(section_id)
+    .fetch_one(&mut *c)
+    .await?);
     Ok(n)
 }

@@ -1,10 +1,10 @@
 //! API tokens: `wf_<token_id>_<secret>`, stored as the SHA-256 of the whole token and
 //! compared in constant time. The id part lets a lookup find the row without the secret.
 
+use super::db::{on, Db, Ex};
 use super::{now_text, random_hex, StoreError};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-use sqlx::SqlitePool;
 use std::fmt;
 use std::str::FromStr;
 use subtle::ConstantTimeEq;
@@ -109,23 +109,25 @@ fn token_id_of(token: &str) -> Option<&str> {
 
 /// Creates a token; returns the token (shown once, never stored) and its description.
 pub async fn create(
-    pool: &SqlitePool,
+    ex: impl Into<Ex<'_>>,
     scope: Scope,
     name: &str,
 ) -> Result<(String, TokenInfo), StoreError> {
     let token_id = random_hex(8);
     let token = format!("wf_{token_id}_{}", random_hex(32));
     let created_at = now_text();
-    sqlx::query(
-        "INSERT INTO tokens (token_id, name, scope, token_sha256, created_at) VALUES (?, ?, ?, ?, ?)",
+    on!(ex, c => sqlx::query(
+        "INSERT INTO tokens (token_id, name, scope, token_sha256, created_at) \
+         VALUES ($1, $2, $3, $4, $5)",
     )
     .bind(&token_id)
     .bind(name)
     .bind(scope.as_str())
     .bind(digest(&token))
     .bind(&created_at)
-    .execute(pool)
-    .await?;
+    .execute(&mut *c)
+    .await?
+    .rows_affected());
     Ok((
         token,
         TokenInfo {
@@ -139,16 +141,17 @@ pub async fn create(
 }
 
 /// The description of a presented token when it is known, unrevoked and its hash matches.
-pub async fn verify(pool: &SqlitePool, token: &str) -> Result<Option<TokenInfo>, StoreError> {
+pub async fn verify(ex: impl Into<Ex<'_>>, token: &str) -> Result<Option<TokenInfo>, StoreError> {
     let Some(id) = token_id_of(token) else {
         return Ok(None);
     };
-    let row: Option<TokenRow> = sqlx::query_as(
-        "SELECT token_id, name, scope, token_sha256, created_at, revoked_at FROM tokens WHERE token_id = ?",
+    let row: Option<TokenRow> = on!(ex, c => sqlx::query_as(
+        "SELECT token_id, name, scope, token_sha256, created_at, revoked_at FROM tokens \
+         WHERE token_id = $1",
     )
     .bind(id)
-    .fetch_optional(pool)
-    .await?;
+    .fetch_optional(&mut *c)
+    .await?);
     let presented = digest(token);
     match row {
         Some(r) if bool::from(r.token_sha256.ct_eq(&presented)) && r.revoked_at.is_none() => {
@@ -159,45 +162,47 @@ pub async fn verify(pool: &SqlitePool, token: &str) -> Result<Option<TokenInfo>,
 }
 
 /// Every token's description, newest first.
-pub async fn list(pool: &SqlitePool) -> Result<Vec<TokenInfo>, StoreError> {
-    let rows: Vec<TokenRow> = sqlx::query_as(
+pub async fn list(ex: impl Into<Ex<'_>>) -> Result<Vec<TokenInfo>, StoreError> {
+    let rows: Vec<TokenRow> = on!(ex, c => sqlx::query_as(
         "SELECT token_id, name, scope, token_sha256, created_at, revoked_at FROM tokens \
          ORDER BY created_at DESC, token_id",
     )
-    .fetch_all(pool)
-    .await?;
+    .fetch_all(&mut *c)
+    .await?);
     rows.into_iter().map(TokenRow::info).collect()
 }
 
 /// Revokes a token and ends its dashboard sessions in the same transaction; `false` when no
 /// unrevoked token has that id.
-pub async fn revoke(pool: &SqlitePool, token_id: &str) -> Result<bool, StoreError> {
-    let mut tx = super::begin_write(pool).await?;
-    let r =
-        sqlx::query("UPDATE tokens SET revoked_at = ? WHERE token_id = ? AND revoked_at IS NULL")
-            .bind(now_text())
-            .bind(token_id)
-            .execute(&mut *tx)
-            .await?;
+pub async fn revoke(db: &Db, token_id: &str) -> Result<bool, StoreError> {
+    let mut tx = super::begin_write(db).await?;
+    let affected = on!(&mut tx, c => sqlx::query(
+        "UPDATE tokens SET revoked_at = $1 WHERE token_id = $2 AND revoked_at IS NULL",
+    )
+    .bind(now_text())
+    .bind(token_id)
+    .execute(&mut *c)
+    .await?
+    .rows_affected());
     // Also when the token was revoked already: a session must never outlive its token.
-    super::sessions::revoke_for_token(&mut *tx, token_id).await?;
+    super::sessions::revoke_for_token(&mut tx, token_id).await?;
     tx.commit().await?;
-    Ok(r.rows_affected() == 1)
+    Ok(affected == 1)
 }
 
 /// The description of an unrevoked token by its public id (the one-time sign-in link keeps
 /// only the id, not the secret).
 pub async fn active_by_id(
-    pool: &SqlitePool,
+    ex: impl Into<Ex<'_>>,
     token_id: &str,
 ) -> Result<Option<TokenInfo>, StoreError> {
-    let row: Option<TokenRow> = sqlx::query_as(
+    let row: Option<TokenRow> = on!(ex, c => sqlx::query_as(
         "SELECT token_id, name, scope, token_sha256, created_at, revoked_at FROM tokens \
-         WHERE token_id = ? AND revoked_at IS NULL",
+         WHERE token_id = $1 AND revoked_at IS NULL",
     )
     .bind(token_id)
-    .fetch_optional(pool)
-    .await?;
+    .fetch_optional(&mut *c)
+    .await?);
     row.map(TokenRow::info).transpose()
 }
 

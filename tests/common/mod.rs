@@ -15,7 +15,22 @@ use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tower::ServiceExt;
 use weldforce::api::{self, AppState, ServiceConfig};
 use weldforce::store::tokens::Scope;
+use weldforce::store::Database;
 
+/// The database a suite's test runs on: a fresh PostgreSQL database on the test server when
+/// `WELDFORCE_TEST_BACKEND=postgres` (the suites that run on both backends call this), else
+/// the SQLite file `file` in `dir`.
+pub async fn test_database(dir: &std::path::Path, file: &str) -> Database {
+    if weldforce::store::test_postgres::backend_is_postgres() {
+        weldforce::store::test_postgres::fresh_database()
+            .await
+            .expect("the test PostgreSQL server")
+    } else {
+        Database::Sqlite(dir.join(file))
+    }
+}
+
+pub mod serve;
 pub mod synthetic;
 
 /// The parsed openapi.yaml.
@@ -424,6 +439,8 @@ pub struct App {
     pub state: AppState,
     /// The router under test.
     pub app: Router,
+    /// Its database (`--database` value).
+    pub database: Database,
     /// openapi.yaml, to check answers against.
     pub spec: Spec,
     /// An admin token.
@@ -443,7 +460,8 @@ impl App {
     /// A service with the test configuration adjusted by `adjust`.
     pub async fn with(adjust: impl FnOnce(&mut ServiceConfig)) -> App {
         let dir = tempfile::tempdir().unwrap();
-        let state = api::test_state_with(&dir.path().join("t.db"), adjust)
+        let database = test_database(dir.path(), "t.db").await;
+        let state = api::test_state_with(database.clone(), adjust)
             .await
             .unwrap();
         let admin = api::create_token(&state, Scope::Admin).await.unwrap();
@@ -451,6 +469,7 @@ impl App {
         let read = api::create_token(&state, Scope::Read).await.unwrap();
         App {
             app: weldforce::web::router(state.clone()),
+            database,
             _dir: dir,
             state,
             spec: Spec::load(),
@@ -460,9 +479,14 @@ impl App {
         }
     }
 
-    /// The database file of this service.
+    /// The database file of this service (SQLite suites only).
     pub fn db_path(&self) -> std::path::PathBuf {
         self._dir.path().join("t.db")
+    }
+
+    /// True when this service runs on PostgreSQL (`WELDFORCE_TEST_BACKEND=postgres`).
+    pub fn on_postgres(&self) -> bool {
+        self.database.is_postgres()
     }
 
     /// Sends a request as is; the answer is not checked.
@@ -592,11 +616,12 @@ pub fn stop_child(child: &mut std::process::Child, grace: std::time::Duration) {
     let _ = child.wait();
 }
 
-/// Creates a token of `scope` in the database at `db` with `weldforce token create`.
-pub fn cli_token(db: &std::path::Path, scope: &str) -> String {
+/// Creates a token of `scope` in the database at `db` (a file path or a postgres:// URL)
+/// with `weldforce token create`.
+pub fn cli_token(db: impl AsRef<std::ffi::OsStr>, scope: &str) -> String {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_weldforce"))
         .args(["token", "create", "--scope", scope, "--database"])
-        .arg(db)
+        .arg(db.as_ref())
         .env_remove("WELDFORCE_DATABASE")
         .output()
         .expect("run token create");

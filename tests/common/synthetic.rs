@@ -32,7 +32,7 @@ pub fn pct(mut v: Vec<f64>, p: f64) -> f64 {
 /// service. One weld in ten is measured twice, one measurement in twenty is left
 /// uncomputed; results at `speeds_kmh` × both directions with F ≈ 0.19·V·θ·(0.8–1.2).
 pub async fn fill_section(
-    pool: &sqlx::SqlitePool,
+    pool: &weldforce::store::Db,
     section_id: &str,
     line_speed_kmh: f64,
     speeds_kmh: &[f64],
@@ -80,7 +80,7 @@ pub async fn fill_section(
         }
     }
     for chunk in all.chunks(10_000) {
-        let mut tx = pool.begin().await?;
+        let mut tx = weldforce::store::begin_write(pool).await?;
         let refs: Vec<&NewMeasurement> = chunk.iter().collect();
         measurements::insert_many(&mut tx, &refs, &now).await?;
         tx.commit().await?;
@@ -127,7 +127,7 @@ pub async fn fill_section(
         })
         .collect();
     for chunk in computed.chunks(5_000) {
-        let mut tx = pool.begin().await?;
+        let mut tx = weldforce::store::begin_write(pool).await?;
         let refs: Vec<&Computed> = chunk.iter().collect();
         results::write(&mut tx, &refs, &now).await?;
         tx.commit().await?;
