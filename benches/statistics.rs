@@ -1,11 +1,17 @@
 //! Benchmark: the statistics of one section of 100 000 welds (goal: answered in < 200 ms).
 //!
-//! `cargo bench --bench statistics [-- WELDS]` prints one JSON object with the median and
-//! minimum of several runs of: the pure computation (`weldforce::stats`), the load of the
-//! population from the compact form (`population::load_compact`, what the endpoint uses) and
-//! from the `results` table (the reference loaders), and the whole endpoint
-//! `GET /api/v1/sections/{id}/statistics` through the real router on a real SQLite file,
-//! uncached (cache cleared before each request) and cached.
+//! `cargo bench --bench statistics [-- WELDS] [--database sqlite|postgres|postgres://USER@HOST:PORT/]
+//!  [--no-vacuum]` prints one JSON object with the median and minimum of several runs of: the
+//! pure computation (`weldforce::stats`), the load of the population from the compact form
+//! (`population::load_compact`, what the endpoint uses) and from the `results` table (the
+//! reference loaders), and the whole endpoint `GET /api/v1/sections/{id}/statistics` through
+//! the real router on a real database, uncached (cache cleared before each request) and cached.
+//!
+//! `--database` chooses the backend as in `benches/service.rs` (`benches/support/database.rs`):
+//! `sqlite` (default, a file in a temporary directory), `postgres` (a throwaway server) or a
+//! PostgreSQL server's base URL (the fresh database stays there; its URL is printed on stderr).
+//! On PostgreSQL the fill is followed by `VACUUM ANALYZE` (`vacuum_s`; `--no-vacuum` skips it):
+//! the state autovacuum leaves a database in, with the visibility map that index-only scans need.
 //!
 //! The database is filled directly by SQL, not through the engine: computing 100 000 welds at
 //! 5 speeds and 2 directions would take minutes and is not what is measured here. Geometry is
@@ -14,6 +20,9 @@
 //! compact form is written by `population::backfill_compact_forces`, the start-up step that
 //! also serves databases from before migration 0002 (a reused database from before it is
 //! backfilled while opening: see `open_s`).
+
+#[path = "support/database.rs"]
+mod database;
 
 use http_body_util::BodyExt;
 use std::time::Instant;
@@ -39,24 +48,34 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         .find_map(|a| a.parse().ok())
         .unwrap_or(100_000);
     let runs = 7;
+    let backend = database::arg();
     let dir = tempfile::tempdir()?;
-    // WELDFORCE_BENCH_DB keeps (and on later runs reuses) the filled database.
-    let keep = std::env::var_os("WELDFORCE_BENCH_DB").map(std::path::PathBuf::from);
+    // SQLite: WELDFORCE_BENCH_DB keeps (and on later runs reuses) the filled database.
+    let keep = std::env::var_os("WELDFORCE_BENCH_DB")
+        .filter(|_| backend == "sqlite")
+        .map(std::path::PathBuf::from);
     let reuse = keep.as_ref().is_some_and(|p| p.exists());
-    let db_path = keep.unwrap_or_else(|| dir.path().join("bench.db"));
+    let db = match keep {
+        Some(p) => weldforce::store::Database::Sqlite(p),
+        None => database::fresh_database(&backend, dir.path(), "bench.db").await,
+    };
+    if db.is_postgres() {
+        eprintln!("statistics bench database: {db}");
+    }
     let t_open = Instant::now();
-    let state = weldforce::api::test_state(&db_path).await?;
+    let state = weldforce::api::test_state(db).await?;
     let open_s = t_open.elapsed().as_secs_f64();
     let token = weldforce::api::create_token(&state, Scope::Read).await?;
     let t_fill = Instant::now();
-    let mut backfill_s = 0.0;
+    let (mut backfill_s, mut vacuum_s) = (0.0, 0.0);
     if !reuse {
         fill(&state, welds).await?;
         let t = Instant::now();
         population::backfill_compact_forces(&state.db).await?;
         backfill_s = t.elapsed().as_secs_f64();
+        vacuum_s = database::vacuum_analyze(&state.db).await?;
     }
-    let fill_s = t_fill.elapsed().as_secs_f64();
+    let fill_s = t_fill.elapsed().as_secs_f64() - vacuum_s;
 
     let filter = PopulationFilter {
         section_ids: vec![SECTION.to_string()],
@@ -152,8 +171,9 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     let stat = |v: &Vec<f64>| serde_json::json!({"median": median(v.clone()), "min": v.iter().copied().fold(f64::INFINITY, f64::min)});
-    let report = serde_json::json!({
+    let mut report = serde_json::json!({
         "bench": "statistics",
+        "database": backend,
         "welds": welds,
         "results_per_weld": 10,
         "runs": runs,
@@ -175,8 +195,34 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         "pooled_gamma_kn_per_mps_mrad": gamma,
         "goal_ms": 200.0,
     });
+    if state.db.is_postgres() {
+        // The fill's VACUUM ANALYZE (not part of fill_s).
+        report["vacuum_s"] = vacuum_s.into();
+    }
     println!("{report}");
     Ok(())
+}
+
+/// Runs `$body` on the connection of the transaction `$tx` (a `weldforce::store::Tx`), with
+/// `$c` a `&mut SqliteConnection` or `&mut PgConnection` and `PG` telling which (the body is
+/// compiled once per backend, as the store's `on!`).
+macro_rules! on_tx {
+    ($tx:expr, $c:ident => $body:expr) => {
+        match $tx {
+            weldforce::store::Tx::Sqlite(t) => {
+                let $c: &mut sqlx::SqliteConnection = &mut **t;
+                #[allow(dead_code)]
+                const PG: bool = false;
+                $body
+            }
+            weldforce::store::Tx::Postgres(t) => {
+                let $c: &mut sqlx::PgConnection = &mut **t;
+                #[allow(dead_code)]
+                const PG: bool = true;
+                $body
+            }
+        }
+    };
 }
 
 /// Fills the database: one section, `welds` measurements with real synthetic geometry,
@@ -188,63 +234,75 @@ async fn fill(
     // Fill: one section, `welds` measurements with real synthetic geometry, 10 results each.
     let now = weldforce::store::now_text();
     let params = weldforce::model::ModelParams::default();
-    sqlx::query(
-        "INSERT INTO sections (section_id, name, line_speed_kmh, rail, vehicle, track, created_at, updated_at)
-         VALUES (?, 'benchmark section', 140, '54E1', ?, ?, ?, ?)",
-    )
-    .bind(SECTION)
-    .bind(serde_json::to_string(&params.vehicle)?)
-    .bind(serde_json::to_string(&params.track)?)
-    .bind(&now)
-    .bind(&now)
-    .execute(&state.db)
-    .await?;
+    let (vehicle, track) = (
+        serde_json::to_string(&params.vehicle)?,
+        serde_json::to_string(&params.track)?,
+    );
     let mut gen = weldforce::synth::WeldGenerator::with_distribution(2008, 3.75, 0.72);
+    // A read transaction that the first INSERT makes a write (SQLite: deferred, as before).
     let mut tx = state.db.begin().await?;
-    for i in 0..welds {
-        let w = gen.next_weld();
-        let z = &w.profile.z_mm;
-        let theta = weldforce::synth::smoothed_max_inclination_mrad(z);
+    on_tx!(&mut tx, c => {
         sqlx::query(
-            "INSERT INTO measurements (measurement_id, section_id, weld_id, measured_at, position_km,
-               rail_side, sample_interval_mm, x0_mm, samples, heights_mm, content_sha256,
-               max_abs_inclination_mrad, max_abs_inclination_25mm_mrad, line_speed_kmh,
-               line_speed_qi, computed_at, created_at)
-             VALUES (?, ?, ?, '2026-03-01T10:00:00Z', ?, 'left', 5.0, 0.0, ?, ?, ?, ?, ?, 140, 1.0, ?, ?)",
+            "INSERT INTO sections (section_id, name, line_speed_kmh, rail, vehicle, track, created_at, updated_at)
+             VALUES ($1, 'benchmark section', 140, '54E1', $2, $3, $4, $4)",
         )
-        .bind(format!("m{i:07}"))
         .bind(SECTION)
-        .bind(format!("w{i:07}"))
-        .bind(i as f64 * 0.01)
-        .bind(z.len() as i64)
-        .bind(weldforce::store::encode_heights(z))
-        .bind(format!("{i:064x}"))
-        .bind(theta)
-        .bind(theta * 0.9)
+        .bind(&vehicle)
+        .bind(&track)
         .bind(&now)
-        .bind(&now)
-        .execute(&mut *tx)
+        .execute(&mut *c)
         .await?;
-    }
-    // Forces F = 0.19·V·θ·(0.8 … 1.2), reverse 5 % lower: generated inside SQLite.
-    sqlx::query(
-        "INSERT INTO results (measurement_id, speed_kmh, direction, max_force_kn, min_force_kn,
-           max_abs_force_kn, time_of_max_ms, position_of_max_mm, daf, contact_loss,
-           outside_linear_range, qi, computed_at)
-         SELECT measurement_id, v, dir, f, -f, f, 1.0, 500.0, 1.0 + f / 112.5, 0, 0, 1.0, ?1 FROM (
-           SELECT m.measurement_id, s.v, d.dir,
-                  0.19 * (s.v / 3.6) * m.max_abs_inclination_mrad * d.k
-                       * (0.8 + 0.4 * ((abs(random()) % 1000000) / 1000000.0)) AS f
-           FROM measurements m
-           CROSS JOIN (SELECT 40.0 AS v UNION ALL SELECT 80.0 UNION ALL SELECT 140.0
-                       UNION ALL SELECT 200.0 UNION ALL SELECT 300.0) s
-           CROSS JOIN (SELECT 'forward' AS dir, 1.0 AS k UNION ALL SELECT 'reverse', 0.95) d
-           WHERE m.section_id = ?2)",
-    )
-    .bind(&now)
-    .bind(SECTION)
-    .execute(&mut *tx)
-    .await?;
+        for i in 0..welds {
+            let w = gen.next_weld();
+            let z = &w.profile.z_mm;
+            let theta = weldforce::synth::smoothed_max_inclination_mrad(z);
+            sqlx::query(
+                "INSERT INTO measurements (measurement_id, section_id, weld_id, measured_at, position_km,
+                   rail_side, sample_interval_mm, x0_mm, samples, heights_mm, content_sha256,
+                   max_abs_inclination_mrad, max_abs_inclination_25mm_mrad, line_speed_kmh,
+                   line_speed_qi, computed_at, created_at)
+                 VALUES ($1, $2, $3, '2026-03-01T10:00:00Z', $4, 'left', 5.0, 0.0, $5, $6, $7, $8, $9,
+                   140, 1.0, $10, $10)",
+            )
+            .bind(format!("m{i:07}"))
+            .bind(SECTION)
+            .bind(format!("w{i:07}"))
+            .bind(i as f64 * 0.01)
+            .bind(z.len() as i64)
+            .bind(weldforce::store::encode_heights(z))
+            .bind(format!("{i:064x}"))
+            .bind(theta)
+            .bind(theta * 0.9)
+            .bind(&now)
+            .execute(&mut *c)
+            .await?;
+        }
+        // Forces F = 0.19·V·θ·(0.8 … 1.2), reverse 5 % lower: generated inside the database.
+        // A uniform [0, 1): SQLite's random() is a 64-bit integer, PostgreSQL's a float.
+        let uniform = if PG {
+            "random()"
+        } else {
+            "((abs(random()) % 1000000) / 1000000.0)"
+        };
+        sqlx::query(&format!(
+            "INSERT INTO results (measurement_id, speed_kmh, direction, max_force_kn, min_force_kn,
+               max_abs_force_kn, time_of_max_ms, position_of_max_mm, daf, contact_loss,
+               outside_linear_range, qi, computed_at)
+             SELECT measurement_id, v, dir, f, -f, f, 1.0, 500.0, 1.0 + f / 112.5, 0, 0, 1.0, $1 FROM (
+               SELECT m.measurement_id, s.v, d.dir,
+                      0.19 * (s.v / 3.6) * m.max_abs_inclination_mrad * d.k
+                           * (0.8 + 0.4 * {uniform}) AS f
+               FROM measurements m
+               CROSS JOIN (SELECT 40.0 AS v UNION ALL SELECT 80.0 UNION ALL SELECT 140.0
+                           UNION ALL SELECT 200.0 UNION ALL SELECT 300.0) s
+               CROSS JOIN (SELECT 'forward' AS dir, 1.0 AS k UNION ALL SELECT 'reverse', 0.95) d
+               WHERE m.section_id = $2) AS r"
+        ))
+        .bind(&now)
+        .bind(SECTION)
+        .execute(&mut *c)
+        .await?;
+    });
     tx.commit().await?;
 
     Ok(())
