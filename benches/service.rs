@@ -26,6 +26,11 @@
 
 #[path = "../tests/common/mod.rs"]
 mod common;
+// `arg`, `flag` and `vacuum_analyze` are for the other benches: `--database` is parsed with
+// the rest of the flags below.
+#[path = "support/database.rs"]
+#[allow(dead_code)]
+mod database;
 
 use serde_json::json;
 use std::net::SocketAddr;
@@ -139,25 +144,6 @@ async fn create_section(addr: SocketAddr, auth: &str, preset: &str, contact: Opt
     .await
     .unwrap();
     assert_eq!(r.status, 201, "{}", String::from_utf8_lossy(&r.body));
-}
-
-/// A fresh database of the chosen backend: the SQLite file `name` in `dir`, or a new
-/// PostgreSQL database.
-async fn fresh_database(backend: &str, dir: &Path, name: &str) -> Database {
-    match backend {
-        "sqlite" => Database::Sqlite(dir.join(name)),
-        "postgres" => weldforce::store::test_postgres::fresh_database()
-            .await
-            .expect("a throwaway PostgreSQL server"),
-        url if url.starts_with("postgres://") || url.starts_with("postgresql://") => {
-            // Read once, at the first fresh database.
-            std::env::set_var("WELDFORCE_TEST_POSTGRES_URL", url);
-            weldforce::store::test_postgres::fresh_database()
-                .await
-                .expect("a database on the given PostgreSQL server")
-        }
-        other => panic!("--database {other}: expected sqlite, postgres or a postgres:// URL"),
-    }
 }
 
 async fn start(
@@ -351,7 +337,7 @@ async fn main() {
     });
     if a.server.is_none() && (a.phase == "both" || a.phase == "ingest") {
         let (state, addr, auth) = start(
-            fresh_database(&a.database, dir.path(), "ingest.db").await,
+            database::fresh_database(&a.database, dir.path(), "ingest.db").await,
             &a.track_preset,
             a.contact.as_deref(),
         )
@@ -370,7 +356,7 @@ async fn main() {
         state.db.close().await;
     }
     if a.phase == "both" || a.phase == "e2e" {
-        let database = fresh_database(&a.database, dir.path(), "e2e.db").await;
+        let database = database::fresh_database(&a.database, dir.path(), "e2e.db").await;
         // In process: the state, its workers and the server; or a child process.
         let (inproc, child, addr, auth) = match &a.server {
             None => {

@@ -6,7 +6,10 @@
 
 mod common;
 
-use common::serve::{free_port, serve_cmd, spawn_logged, wait_ready, Server};
+use common::serve::{
+    free_port, job_progress, serve_cmd, spawn_logged, wait_jobs_ended, wait_ready, JobAnswers,
+    Server,
+};
 use common::{http, json_batch};
 use serde_json::Value;
 use std::net::SocketAddr;
@@ -31,18 +34,6 @@ async fn get(addr: SocketAddr, auth: &str, path: &str) -> Value {
         String::from_utf8_lossy(&r.body)
     );
     r.json()
-}
-
-/// Done counts of `jobs` summed, and whether every one has ended.
-async fn progress(addr: SocketAddr, auth: &str, jobs: &[String]) -> (i64, bool, Vec<Value>) {
-    let (mut done, mut ended, mut all) = (0, true, Vec::new());
-    for j in jobs {
-        let v = get(addr, auth, &format!("/api/v1/jobs/{j}")).await;
-        done += v["done"].as_i64().unwrap_or(0);
-        ended &= v["status"] == "succeeded" || v["status"] == "failed";
-        all.push(v);
-    }
-    (done, ended, all)
 }
 
 async fn upload(addr: SocketAddr, auth: &str, section: &str, batch: &Value) -> Value {
@@ -104,14 +95,16 @@ async fn two_instances_share_the_queue_and_survive_a_sigkill() {
     assert_eq!(before["welds"], 0, "{before}");
     let first = upload(a_addr, &auth, "C", &json_batch("c0", 40, 7)).await;
     let first_job = vec![first["job_id"].as_str().unwrap().to_string()];
-    let start = Instant::now();
-    while !progress(b_addr, &auth, &first_job).await.1 {
-        assert!(
-            start.elapsed() < Duration::from_secs(120),
-            "first job did not end"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    wait_jobs_ended(
+        b_addr,
+        &auth,
+        &first_job,
+        JobAnswers::MustBeOk,
+        Duration::from_secs(120),
+        Duration::from_millis(50),
+        |_| "first job did not end".into(),
+    )
+    .await;
     let after = get(b_addr, &auth, "/api/v1/statistics").await;
     assert_eq!(after["welds"], 40, "{after}");
     assert_eq!(after["pending_measurements"], 0, "{after}");
@@ -149,7 +142,9 @@ async fn two_instances_share_the_queue_and_survive_a_sigkill() {
     // SIGKILL A while both compute.
     let start = Instant::now();
     let done_at_kill = loop {
-        let (done, _, _) = progress(b_addr, &auth, &jobs).await;
+        let done = job_progress(b_addr, &auth, &jobs, JobAnswers::MustBeOk)
+            .await
+            .done;
         if done >= 40 + 400 {
             a.sigkill();
             break done;
@@ -163,18 +158,16 @@ async fn two_instances_share_the_queue_and_survive_a_sigkill() {
     );
 
     // B takes over A's leases once they expire and computes the rest.
-    let start = Instant::now();
-    let all = loop {
-        let (done, ended, all) = progress(b_addr, &auth, &jobs).await;
-        if ended {
-            break all;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(600),
-            "not finished by the survivor: {done}/{n}"
-        );
-        tokio::time::sleep(Duration::from_millis(200)).await;
-    };
+    let all = wait_jobs_ended(
+        b_addr,
+        &auth,
+        &jobs,
+        JobAnswers::MustBeOk,
+        Duration::from_secs(600),
+        Duration::from_millis(200),
+        |p| format!("not finished by the survivor: {}/{n}", p.done),
+    )
+    .await;
     for j in &all {
         assert_eq!(j["status"], "succeeded", "{j}");
         assert_eq!(j["done"], j["total"], "{j}");

@@ -4,7 +4,10 @@
 
 mod common;
 
-use common::serve::{free_port, serve_cmd, spawn_logged, wait_ready, Server, BIN};
+use common::serve::{
+    free_port, job_progress, serve_cmd, spawn_logged, wait_jobs_ended, wait_ready, JobAnswers,
+    Server, BIN,
+};
 use common::{http, json_batch, Spec};
 use serde_json::Value;
 use std::net::SocketAddr;
@@ -18,26 +21,6 @@ const RESULTS_PER_MEASUREMENT: i64 = 12;
 
 fn serve(db: &Database, port: u16, log: &Path, workers: u32) -> Server {
     spawn_logged(serve_cmd(db.arg(), port, workers, 3), log)
-}
-
-async fn jobs_done(addr: SocketAddr, auth: &str, jobs: &[String]) -> (i64, i64, Vec<Value>) {
-    let (mut done, mut total, mut all) = (0, 0, Vec::new());
-    for j in jobs {
-        let r = http(
-            addr,
-            "GET",
-            &format!("/api/v1/jobs/{j}"),
-            &[("authorization", auth)],
-            b"",
-        )
-        .await
-        .unwrap();
-        let v = r.json();
-        done += v["done"].as_i64().unwrap_or(0);
-        total += v["total"].as_i64().unwrap_or(0);
-        all.push(v);
-    }
-    (done, total, all)
 }
 
 /// Creates an admin token in a new database, starts `weldforce serve` on it with one compute
@@ -179,7 +162,9 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
     // Kill it with SIGKILL while it is computing.
     let start = Instant::now();
     let done_at_kill = loop {
-        let (done, _, _) = jobs_done(addr, &auth, &jobs).await;
+        let done = job_progress(addr, &auth, &jobs, JobAnswers::AnyStatus)
+            .await
+            .done;
         if done >= 300 {
             child.0.kill().unwrap(); // SIGKILL on Unix
             child.0.wait().unwrap();
@@ -224,23 +209,20 @@ async fn sigkill_mid_batch_then_restart_gives_complete_results_exactly_once() {
     // Restart on the same database: expired leases are taken again, the rest is computed.
     let mut child = serve(&database, port, &log, 2);
     wait_ready(addr).await;
-    let start = Instant::now();
-    let all = loop {
-        let (done, total, all) = jobs_done(addr, &auth, &jobs).await;
-        assert_eq!(total, n);
-        assert!(done <= total);
-        if all
-            .iter()
-            .all(|j| j["status"] == "succeeded" || j["status"] == "failed")
-        {
-            break all;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(400),
-            "not finished after restart: {done}/{total}"
-        );
-        tokio::time::sleep(Duration::from_millis(200)).await;
-    };
+    let all = wait_jobs_ended(
+        addr,
+        &auth,
+        &jobs,
+        JobAnswers::AnyStatus,
+        Duration::from_secs(400),
+        Duration::from_millis(200),
+        |p| {
+            assert_eq!(p.total, n);
+            assert!(p.done <= p.total);
+            format!("not finished after restart: {}/{}", p.done, p.total)
+        },
+    )
+    .await;
     for j in &all {
         assert_eq!(j["status"], "succeeded", "{j}");
         assert_eq!(j["done"], j["total"], "{j}");
@@ -333,7 +315,9 @@ async fn sigterm_mid_batch_stops_claiming_and_leaves_no_task_running() {
     }
     let start = Instant::now();
     let done_at_signal = loop {
-        let (done, _, _) = jobs_done(addr, &auth, &jobs).await;
+        let done = job_progress(addr, &auth, &jobs, JobAnswers::AnyStatus)
+            .await
+            .done;
         if done >= 200 {
             break done;
         }

@@ -412,6 +412,23 @@ macro_rules! on {
 }
 pub(crate) use on;
 
+/// Pushes `{column} IN ($1, $2, ...)`, binding `values` in order (`column` is pushed as
+/// given, so it may carry a leading ` AND ` or an alias). `values` must not be empty.
+pub(crate) fn push_in<'args, DB: sqlx::Database, T>(
+    qb: &mut sqlx::QueryBuilder<'args, DB>,
+    column: &str,
+    values: impl IntoIterator<Item = T>,
+) where
+    T: sqlx::Encode<'args, DB> + sqlx::Type<DB> + 'args,
+{
+    qb.push(column).push(" IN (");
+    let mut sep = qb.separated(", ");
+    for v in values {
+        sep.push_bind(v);
+    }
+    qb.push(")");
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,6 +1,6 @@
 //! Measurements: immutable trolley records, idempotent by the client's `measurement_id`.
 
-use super::db::{on, Db, Ex};
+use super::db::{on, push_in, Db, Ex};
 use super::{decode_heights, encode_heights, StoreError};
 use crate::geometry::{check_quality, Profile, QualityWarning};
 use crate::model::{ContactChoice, ModelParams, TrackParams, VehicleParams};
@@ -128,13 +128,9 @@ pub async fn existing_hashes(
     on!(ex, c => {
         for chunk in ids.chunks(IN_CHUNK) {
             let mut qb = QueryBuilder::<Backend>::new(
-                "SELECT measurement_id, content_sha256 FROM measurements WHERE measurement_id IN (",
+                "SELECT measurement_id, content_sha256 FROM measurements WHERE ",
             );
-            let mut sep = qb.separated(", ");
-            for id in chunk {
-                sep.push_bind(*id);
-            }
-            qb.push(")");
+            push_in(&mut qb, "measurement_id", chunk.iter().copied());
             let rows: Vec<(String, String)> = qb.build_query_as().fetch_all(&mut *c).await?;
             out.extend(rows);
         }
@@ -269,13 +265,9 @@ pub async fn load_for_compute(
                 "SELECT m.measurement_id, m.section_id, m.x0_mm, m.sample_interval_mm, \
                  m.heights_mm, s.line_speed_kmh, s.vehicle, s.track, s.contact_model \
                  FROM measurements m JOIN sections s ON s.section_id = m.section_id \
-                 WHERE m.measurement_id IN (",
+                 WHERE ",
             );
-            let mut sep = qb.separated(", ");
-            for id in chunk {
-                sep.push_bind(id.as_str());
-            }
-            qb.push(")");
+            push_in(&mut qb, "m.measurement_id", chunk.iter().map(String::as_str));
             let rows: Vec<ComputeRow> = qb.build_query_as().fetch_all(&mut *c).await?;
             for r in rows {
                 let id = r.measurement_id.clone();

@@ -92,23 +92,61 @@ fn json(v: &impl Serialize) -> Result<String, StoreError> {
     serde_json::to_string(v).map_err(|e| StoreError::Corrupt(e.to_string()))
 }
 
+/// A section's columns stored as JSON.
+struct Encoded {
+    vehicle: String,
+    track: String,
+    levels: Option<String>,
+}
+
+impl Encoded {
+    fn of(s: &Section) -> Result<Encoded, StoreError> {
+        Ok(Encoded {
+            vehicle: json(&s.vehicle)?,
+            track: json(&s.track)?,
+            levels: s.levels.as_ref().map(json).transpose()?,
+        })
+    }
+}
+
+type Query<'q, DB> = sqlx::query::Query<'q, DB, <DB as sqlx::Database>::Arguments<'q>>;
+
+/// Binds what `insert` and `update` both write, in this order: name, line speed, rail,
+/// vehicle, track, contact model, levels.
+fn bind_fields<'q, DB: sqlx::Database>(
+    q: Query<'q, DB>,
+    s: &'q Section,
+    e: &'q Encoded,
+) -> Query<'q, DB>
+where
+    String: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+    f64: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+    Option<&'q str>: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+    Option<String>: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+{
+    let contact_model: Option<&'q str> = s.contact_model.map(ContactChoice::as_str);
+    q.bind(&s.name)
+        .bind(s.line_speed_kmh)
+        .bind(&s.rail)
+        .bind(&e.vehicle)
+        .bind(&e.track)
+        .bind(contact_model)
+        .bind(&e.levels)
+}
+
 /// Inserts a new section; `false` when the id is taken.
 pub async fn insert(ex: impl Into<Ex<'_>>, s: &Section) -> Result<bool, StoreError> {
-    let (vehicle, track) = (json(&s.vehicle)?, json(&s.track)?);
-    let levels = s.levels.as_ref().map(json).transpose()?;
-    let r = on!(ex, c => sqlx::query(
-        "INSERT INTO sections (section_id, name, line_speed_kmh, rail, vehicle, track, contact_model,
+    let e = Encoded::of(s)?;
+    let r = on!(ex, c => bind_fields(
+        sqlx::query(
+            "INSERT INTO sections (section_id, name, line_speed_kmh, rail, vehicle, track, contact_model,
                                levels, created_at, updated_at)
          VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10) ON CONFLICT (section_id) DO NOTHING",
+        )
+        .bind(&s.section_id),
+        s,
+        &e,
     )
-    .bind(&s.section_id)
-    .bind(&s.name)
-    .bind(s.line_speed_kmh)
-    .bind(&s.rail)
-    .bind(&vehicle)
-    .bind(&track)
-    .bind(s.contact_model.map(ContactChoice::as_str))
-    .bind(&levels)
     .bind(&s.created_at)
     .bind(&s.updated_at)
     .execute(&mut *c)
@@ -121,21 +159,17 @@ pub async fn insert(ex: impl Into<Ex<'_>>, s: &Section) -> Result<bool, StoreErr
 /// changes, the line-speed summaries of its welds follow in it (empty until the
 /// re-computation writes results at the new speed).
 pub async fn update(ex: impl Into<Ex<'_>>, s: &Section) -> Result<(), StoreError> {
-    let (vehicle, track) = (json(&s.vehicle)?, json(&s.track)?);
-    let levels = s.levels.as_ref().map(json).transpose()?;
+    let e = Encoded::of(s)?;
     on!(ex, c => {
-        sqlx::query(
-            "UPDATE sections SET name = $1, line_speed_kmh = $2, rail = $3, vehicle = $4,
+        bind_fields(
+            sqlx::query(
+                "UPDATE sections SET name = $1, line_speed_kmh = $2, rail = $3, vehicle = $4,
                     track = $5, contact_model = $6, levels = $7, updated_at = $8
              WHERE section_id = $9",
+            ),
+            s,
+            &e,
         )
-        .bind(&s.name)
-        .bind(s.line_speed_kmh)
-        .bind(&s.rail)
-        .bind(&vehicle)
-        .bind(&track)
-        .bind(s.contact_model.map(ContactChoice::as_str))
-        .bind(&levels)
         .bind(&s.updated_at)
         .bind(&s.section_id)
         .execute(&mut *c)

@@ -4,7 +4,7 @@
 //! the largest `measurement_id`: the current measurement of the weld's row in `welds`
 //! (migration 0004, maintained by `store::welds`), as the maintenance list reads it.
 
-use super::db::{on, Ex};
+use super::db::{on, push_in, Ex};
 use super::StoreError;
 use crate::model::ContactModel;
 use serde::Serialize;
@@ -237,13 +237,9 @@ pub async fn welds_of_rowids(
     on!(ex, c => {
         for chunk in rowids.chunks(IN_CHUNK) {
             let mut qb = QueryBuilder::<Backend>::new(
-                "SELECT rowid, section_id, weld_id FROM measurements WHERE rowid IN (",
+                "SELECT rowid, section_id, weld_id FROM measurements WHERE ",
             );
-            let mut sep = qb.separated(", ");
-            for r in chunk {
-                sep.push_bind(*r);
-            }
-            sep.push_unseparated(")");
+            push_in(&mut qb, "rowid", chunk.iter().copied());
             let rows: Vec<(i64, String, String)> = qb.build_query_as().fetch_all(&mut *c).await?;
             out.extend(rows.into_iter().map(|(r, s, w)| (r, (s, w))));
         }
@@ -260,12 +256,7 @@ fn push_section_filter<'args, DB: sqlx::Database>(
     if section_ids.is_empty() {
         return;
     }
-    qb.push(" AND m.section_id IN (");
-    let mut sep = qb.separated(", ");
-    for s in section_ids {
-        sep.push_bind(s.clone());
-    }
-    sep.push_unseparated(")");
+    push_in(qb, " AND m.section_id", section_ids.iter().cloned());
 }
 
 /// Which measurements an export covers.
@@ -404,13 +395,10 @@ pub async fn export_page(
                 "SELECT measurement_id, speed_kmh, direction, max_force_kn, min_force_kn, \
                  max_abs_force_kn, position_of_max_mm, daf, contact_loss <> 0 AS contact_loss, \
                  outside_linear_range <> 0 AS outside_linear_range, qi, contact_model, \
-                 contact_loss_ms FROM results WHERE measurement_id IN (",
+                 contact_loss_ms FROM results WHERE ",
             );
-            let mut sep = qb.separated(", ");
-            for id in chunk {
-                sep.push_bind(id.to_string());
-            }
-            sep.push_unseparated(") ORDER BY measurement_id, speed_kmh, direction");
+            push_in(&mut qb, "measurement_id", chunk.iter().map(|id| id.to_string()));
+            qb.push(" ORDER BY measurement_id, speed_kmh, direction");
             let rs: Vec<ExportResult> = qb.build_query_as().fetch_all(&mut *c).await?;
             for r in rs {
                 results.entry(r.measurement_id.clone()).or_default().push(r);

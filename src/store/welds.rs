@@ -1,7 +1,7 @@
 //! The maintenance list: one row per weld of a section (its latest measurement), with the
 //! results at one speed, filtered, sorted worst first and paginated.
 
-use super::db::{on, Ex};
+use super::db::{on, push_in, Ex};
 use super::StoreError;
 use crate::model::ContactModel;
 use crate::stats::Level;
@@ -282,13 +282,9 @@ pub async fn refresh_measurements(
             let mut sections: Vec<String> = Vec::new();
             for chunk in measurement_ids.chunks(ID_CHUNK) {
                 let mut qb = QueryBuilder::<Backend>::new(
-                    "SELECT DISTINCT section_id FROM measurements WHERE measurement_id IN (",
+                    "SELECT DISTINCT section_id FROM measurements WHERE ",
                 );
-                let mut sep = qb.separated(", ");
-                for id in chunk {
-                    sep.push_bind(*id);
-                }
-                qb.push(")");
+                push_in(&mut qb, "measurement_id", chunk.iter().copied());
                 let rows: Vec<(String,)> = qb.build_query_as().fetch_all(&mut *c).await?;
                 sections.extend(rows.into_iter().map(|(s,)| s));
             }
@@ -297,13 +293,10 @@ pub async fn refresh_measurements(
         for chunk in measurement_ids.chunks(ID_CHUNK) {
             let mut qb = QueryBuilder::<Backend>::new(
                 "WITH k(section_id, weld_id) AS (SELECT DISTINCT section_id, weld_id \
-                 FROM measurements WHERE measurement_id IN (",
+                 FROM measurements WHERE ",
             );
-            let mut sep = qb.separated(", ");
-            for id in chunk {
-                sep.push_bind(*id);
-            }
-            qb.push("))");
+            push_in(&mut qb, "measurement_id", chunk.iter().copied());
+            qb.push(")");
             qb.push(refresh_sql(PG));
             qb.build().execute(&mut *c).await?;
         }

@@ -1,6 +1,7 @@
 //! `weldforce serve` as a child process, for the tests that kill, restart or run it twice.
 
 use super::http;
+use serde_json::Value;
 use std::ffi::OsStr;
 use std::net::SocketAddr;
 use std::path::Path;
@@ -82,5 +83,84 @@ pub async fn wait_ready(addr: SocketAddr) {
             "{addr} not ready"
         );
         tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+/// What [`job_progress`] makes of a job answer other than 200.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum JobAnswers {
+    /// It fails the test (with its path and body).
+    MustBeOk,
+    /// It is taken as it is (nothing done, no status).
+    AnyStatus,
+}
+
+/// Progress of a set of jobs: their `done` and `total` counts summed, and each job's answer.
+pub struct JobProgress {
+    pub done: i64,
+    pub total: i64,
+    pub all: Vec<Value>,
+}
+
+impl JobProgress {
+    /// True when every job has ended (succeeded or failed).
+    pub fn ended(&self) -> bool {
+        self.all
+            .iter()
+            .all(|j| j["status"] == "succeeded" || j["status"] == "failed")
+    }
+}
+
+/// `GET /api/v1/jobs/{id}` at `addr` for each of `jobs`, with the `authorization` header
+/// `auth`.
+pub async fn job_progress(
+    addr: SocketAddr,
+    auth: &str,
+    jobs: &[String],
+    answers: JobAnswers,
+) -> JobProgress {
+    let (mut done, mut total, mut all) = (0, 0, Vec::new());
+    for j in jobs {
+        let path = format!("/api/v1/jobs/{j}");
+        let r = http(addr, "GET", &path, &[("authorization", auth)], b"")
+            .await
+            .unwrap();
+        if answers == JobAnswers::MustBeOk {
+            assert_eq!(
+                r.status,
+                200,
+                "{path}: {}",
+                String::from_utf8_lossy(&r.body)
+            );
+        }
+        let v = r.json();
+        done += v["done"].as_i64().unwrap_or(0);
+        total += v["total"].as_i64().unwrap_or(0);
+        all.push(v);
+    }
+    JobProgress { done, total, all }
+}
+
+/// Polls [`job_progress`] every `poll` until every one of `jobs` has ended; returns their
+/// answers. `watch` sees each poll first (for the caller's checks) and says what the
+/// failure reads when `timeout` has passed.
+pub async fn wait_jobs_ended(
+    addr: SocketAddr,
+    auth: &str,
+    jobs: &[String],
+    answers: JobAnswers,
+    timeout: Duration,
+    poll: Duration,
+    mut watch: impl FnMut(&JobProgress) -> String,
+) -> Vec<Value> {
+    let start = Instant::now();
+    loop {
+        let p = job_progress(addr, auth, jobs, answers).await;
+        let late = watch(&p);
+        if p.ended() {
+            return p.all;
+        }
+        assert!(start.elapsed() < timeout, "{late}");
+        tokio::time::sleep(poll).await;
     }
 }
