@@ -50,13 +50,14 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let runs = 7;
     let backend = database::arg();
     let dir = tempfile::tempdir()?;
-    // SQLite: WELDFORCE_BENCH_DB keeps (and on later runs reuses) the filled database.
-    let keep = std::env::var_os("WELDFORCE_BENCH_DB")
-        .filter(|_| backend == "sqlite")
-        .map(std::path::PathBuf::from);
-    let reuse = keep.as_ref().is_some_and(|p| p.exists());
+    // WELDFORCE_BENCH_DB (a SQLite path or a PostgreSQL URL with its database) keeps the
+    // filled database, and on later runs reuses it when it holds the bench's section.
+    let keep = std::env::var("WELDFORCE_BENCH_DB")
+        .ok()
+        .map(|v| weldforce::store::Database::parse(&v))
+        .transpose()?;
     let db = match keep {
-        Some(p) => weldforce::store::Database::Sqlite(p),
+        Some(db) => db,
         None => database::fresh_database(&backend, dir.path(), "bench.db").await,
     };
     if db.is_postgres() {
@@ -66,6 +67,9 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let state = weldforce::api::test_state(db).await?;
     let open_s = t_open.elapsed().as_secs_f64();
     let token = weldforce::api::create_token(&state, Scope::Read).await?;
+    let reuse = population::missing_sections(&state.db, &[SECTION.to_string()])
+        .await?
+        .is_empty();
     let t_fill = Instant::now();
     let (mut backfill_s, mut vacuum_s) = (0.0, 0.0);
     if !reuse {
@@ -304,6 +308,27 @@ async fn fill(
         .await?;
     });
     tx.commit().await?;
-
+    // The fingerprints the service keeps: the section's expected one (set at creation and at
+    // start-up), and the same one on every computed measurement (what the workers write), so
+    // that nothing is stale, as in a database in service, and the stale count is measured on
+    // its real index ranges.
+    let section = weldforce::store::sections::get(&state.db, SECTION)
+        .await?
+        .ok_or("the bench section")?;
+    let fp = weldforce::app::staleness::expected_fingerprint(
+        state,
+        &section.params(),
+        section.contact_model,
+    );
+    let mut tx = state.db.begin().await?;
+    weldforce::store::staleness::set_section_fingerprint(&mut tx, SECTION, &fp).await?;
+    on_tx!(&mut tx, c => {
+        sqlx::query("UPDATE measurements SET model_fingerprint = $1 WHERE section_id = $2")
+            .bind(&fp)
+            .bind(SECTION)
+            .execute(&mut *c)
+            .await?;
+    });
+    tx.commit().await?;
     Ok(())
 }

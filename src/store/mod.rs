@@ -259,7 +259,10 @@ pub async fn open(database: impl Into<Database>, max_connections: u32) -> Result
             let pool = PgPoolOptions::new()
                 .max_connections(max_connections.max(1))
                 .acquire_timeout(Duration::from_secs(30))
-                .connect_with(opts.application_name("weldforce"))
+                // No JIT: its compile time (50–60 ms) is paid on the statistics' scans, whose
+                // estimated cost crosses the JIT threshold, and never earned back on the
+                // index scans of this service.
+                .connect_with(opts.application_name("weldforce").options([("jit", "off")]))
                 .await?;
             MIGRATOR_POSTGRES.run(&pool).await?;
             let db = Db::Postgres(pool);

@@ -21,47 +21,105 @@ use sqlx::QueryBuilder;
 pub const STALE_EXPR: &str = "(m.computed_at IS NOT NULL AND s.model_fingerprint IS NOT NULL \
      AND m.model_fingerprint IS DISTINCT FROM s.model_fingerprint)";
 
-/// The three index ranges of stale measurements, each branch selecting `columns` of
-/// `measurements m JOIN sections s`, with `extra` (`AND ...` on `m` or `s`) pushed into each.
+/// The sections a stale query covers (all when `sections` is `None`) that have a fingerprint,
+/// grouped by it: `(fingerprint, section ids)`, for the PostgreSQL form of
+/// [`push_stale_union`]. Sections without a fingerprint have no stale results.
+macro_rules! fingerprint_groups {
+    ($c:expr, $backend:ty, $sections:expr) => {{
+        let mut qb = QueryBuilder::<$backend>::new(
+            "SELECT model_fingerprint, section_id FROM sections WHERE model_fingerprint IS NOT NULL",
+        );
+        if let Some(ids) = $sections {
+            qb.push(" AND ");
+            super::db::push_in(&mut qb, "section_id", ids.iter().cloned());
+        }
+        qb.push(" ORDER BY model_fingerprint, section_id");
+        let rows: Vec<(String, String)> = qb.build_query_as().fetch_all($c).await?;
+        let mut groups: Vec<(String, Vec<String>)> = Vec::new();
+        for (fp, section) in rows {
+            match groups.last_mut() {
+                Some((g, ids)) if *g == fp => ids.push(section),
+                _ => groups.push((fp, vec![section])),
+            }
+        }
+        groups
+    }};
+}
+
+/// The three index ranges of stale measurements (fingerprint NULL, below, above the
+/// section's), each branch selecting `columns` of `measurements m` (and, on SQLite, the
+/// joined `sections s`), within `sections` (all when `None`), with `extra` (`AND ...` on `m`)
+/// pushed into each.
+///
 /// SQLite: `CROSS JOIN` keeps the sections as the outer loop (SQLite's planner, without
 /// statistics, otherwise scans the whole index and looks the section up per row: 70 ms instead
-/// of 0.1 ms for 100 000 current measurements). PostgreSQL (`pg`): the same outer loop over
-/// the sections, as a lateral subquery (the partial index `measurements_model` exists there
-/// too).
-fn push_stale_union<DB: sqlx::Database>(
-    qb: &mut QueryBuilder<'_, DB>,
-    pg: bool,
+/// of 0.1 ms for 100 000 current measurements).
+///
+/// PostgreSQL: the fingerprints are read first ([`fingerprint_groups`]) and bound as values,
+/// one set of ranges per distinct fingerprint (sections normally share a few). Compared with
+/// a column of the joined section, PostgreSQL's planner cannot know that the ranges are
+/// nearly empty and scanned `measurements` twice (225 ms at 100 000 rows, returning 0); with
+/// the value bound, its statistics show the ranges empty and it reads `measurements_model`
+/// (under 1 ms).
+fn push_stale_union<'a, DB: sqlx::Database>(
+    qb: &mut QueryBuilder<'a, DB>,
+    pg_groups: Option<&[(String, Vec<String>)]>,
+    sections: Option<&[String]>,
     columns: &str,
-    mut extra: impl FnMut(&mut QueryBuilder<'_, DB>),
-) {
-    let ranges = [
-        "m.model_fingerprint < s.model_fingerprint",
-        "m.model_fingerprint > s.model_fingerprint",
-        "m.model_fingerprint IS NULL AND s.model_fingerprint IS NOT NULL",
-    ];
-    for (i, range) in ranges.iter().enumerate() {
-        if i > 0 {
-            qb.push(" UNION ALL ");
+    mut extra: impl FnMut(&mut QueryBuilder<'a, DB>),
+) where
+    String: sqlx::Encode<'a, DB> + sqlx::Type<DB>,
+{
+    match pg_groups {
+        Some(groups) => {
+            if groups.is_empty() {
+                qb.push(format_args!(
+                    "SELECT {columns} FROM measurements m WHERE false"
+                ));
+                return;
+            }
+            let mut first = true;
+            for (fp, ids) in groups {
+                for range in ["<", ">", "NULL"] {
+                    if !first {
+                        qb.push(" UNION ALL ");
+                    }
+                    first = false;
+                    qb.push(format_args!("SELECT {columns} FROM measurements m WHERE "));
+                    super::db::push_in(qb, "m.section_id", ids.iter().cloned());
+                    if range == "NULL" {
+                        qb.push(" AND m.model_fingerprint IS NULL");
+                    } else {
+                        qb.push(format_args!(" AND m.model_fingerprint {range} "))
+                            .push_bind(fp.clone());
+                    }
+                    qb.push(" AND m.computed_at IS NOT NULL");
+                    extra(qb);
+                }
+            }
         }
-        if pg {
-            // A lateral subquery per section (OFFSET 0 keeps the planner from flattening it
-            // into a join): each range is an index range of `measurements_model` for that
-            // section's fingerprint. As a plain join the custom plans of the first executions
-            // scanned `measurements` twice (170–600 ms at 100 000 rows).
-            qb.push(format_args!(
-                "SELECT {columns} FROM sections s CROSS JOIN LATERAL (SELECT m.measurement_id, \
-                 m.section_id, m.weld_id, m.measured_at, m.computed_at, m.rowid, \
-                 m.model_fingerprint FROM measurements m WHERE m.section_id = s.section_id \
-                 AND {range} AND m.computed_at IS NOT NULL OFFSET 0) m WHERE true"
-            ));
-        } else {
-            qb.push(format_args!(
-                "SELECT {columns} FROM sections s \
-                 CROSS JOIN measurements m INDEXED BY measurements_model \
-                 ON m.section_id = s.section_id AND {range} WHERE m.computed_at IS NOT NULL"
-            ));
+        None => {
+            let ranges = [
+                "m.model_fingerprint < s.model_fingerprint",
+                "m.model_fingerprint > s.model_fingerprint",
+                "m.model_fingerprint IS NULL AND s.model_fingerprint IS NOT NULL",
+            ];
+            for (i, range) in ranges.iter().enumerate() {
+                if i > 0 {
+                    qb.push(" UNION ALL ");
+                }
+                qb.push(format_args!(
+                    "SELECT {columns} FROM sections s \
+                     CROSS JOIN measurements m INDEXED BY measurements_model \
+                     ON m.section_id = s.section_id AND {range} WHERE m.computed_at IS NOT NULL"
+                ));
+                if let Some(ids) = sections {
+                    qb.push(" AND ");
+                    super::db::push_in(qb, "s.section_id", ids.iter().cloned());
+                }
+                extra(qb);
+            }
         }
-        extra(qb);
     }
 }
 
@@ -71,13 +129,21 @@ pub async fn count_stale(
     ex: impl Into<Ex<'_>>,
     section_id: Option<&str>,
 ) -> Result<i64, StoreError> {
+    let sections = section_id.map(|s| vec![s.to_string()]);
     let (n,): (i64,) = on!(ex, c => {
+        let groups = if PG {
+            Some(fingerprint_groups!(&mut *c, Backend, sections.as_deref()))
+        } else {
+            None
+        };
         let mut qb = QueryBuilder::<Backend>::new("SELECT COUNT(*) FROM (");
-        push_stale_union(&mut qb, PG, "m.measurement_id", |qb| {
-            if let Some(s) = section_id {
-                qb.push(" AND s.section_id = ").push_bind(s.to_string());
-            }
-        });
+        push_stale_union(
+            &mut qb,
+            groups.as_deref(),
+            sections.as_deref(),
+            "m.measurement_id",
+            |_| {},
+        );
         qb.push(") st");
         qb.build_query_as().fetch_one(&mut *c).await?
     });
@@ -91,17 +157,15 @@ pub async fn count_stale_latest(
     ex: impl Into<Ex<'_>>,
     f: &PopulationFilter,
 ) -> Result<usize, StoreError> {
+    let sections = (!f.section_ids.is_empty()).then_some(f.section_ids.as_slice());
     let (n,): (i64,) = on!(ex, c => {
+        let groups = if PG {
+            Some(fingerprint_groups!(&mut *c, Backend, sections))
+        } else {
+            None
+        };
         let mut qb = QueryBuilder::<Backend>::new("SELECT COUNT(*) FROM (");
-        push_stale_union(&mut qb, PG, "m.measurement_id", |qb| {
-            if !f.section_ids.is_empty() {
-                qb.push(" AND s.section_id IN (");
-                let mut sep = qb.separated(", ");
-                for s in &f.section_ids {
-                    sep.push_bind(s.clone());
-                }
-                qb.push(")");
-            }
+        push_stale_union(&mut qb, groups.as_deref(), sections, "m.measurement_id", |qb| {
             let range = |qb: &mut QueryBuilder<'_, Backend>, alias: &str| {
                 if let Some(from) = &f.measured_from {
                     qb.push(format_args!(" AND {alias}.measured_at >= "))
@@ -138,10 +202,16 @@ pub async fn stale_unqueued(
     ex: impl Into<Ex<'_>>,
 ) -> Result<Vec<(String, Vec<String>)>, StoreError> {
     let rows: Vec<(String, String)> = on!(ex, c => {
+        let groups = if PG {
+            Some(fingerprint_groups!(&mut *c, Backend, None::<&[String]>))
+        } else {
+            None
+        };
         let mut qb = QueryBuilder::<Backend>::new("SELECT section_id, measurement_id FROM (");
         push_stale_union(
             &mut qb,
-            PG,
+            groups.as_deref(),
+            None,
             "m.section_id, m.measurement_id, m.rowid AS mrow",
             |_| {},
         );
