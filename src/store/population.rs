@@ -7,7 +7,7 @@
 //! [`load_compact`]; [`load`] and [`load_with_speeds`] read the `results` table itself and are
 //! the reference the compact path is tested against.
 
-use super::db::{on, Ex};
+use super::db::{on, push_in, Ex};
 use super::{Db, StoreError};
 use crate::stats::{PopulationInput, SpeedColumn};
 use futures_util::TryStreamExt;
@@ -68,22 +68,6 @@ impl Nonlinear {
     }
 }
 
-/// Pushes `<column> IN ($1, $2, ...)` binding every id.
-fn push_in<'args, DB: sqlx::Database>(
-    qb: &mut QueryBuilder<'args, DB>,
-    column: &str,
-    ids: &[String],
-) where
-    String: sqlx::Encode<'args, DB> + sqlx::Type<DB>,
-{
-    qb.push(column).push(" IN (");
-    let mut sep = qb.separated(", ");
-    for s in ids {
-        sep.push_bind(s.clone());
-    }
-    qb.push(")");
-}
-
 /// Pushes `WHERE ...` of the filter on `measurements` (aliased `m`).
 fn push_filter<'args, DB: sqlx::Database>(qb: &mut QueryBuilder<'args, DB>, f: &PopulationFilter)
 where
@@ -91,7 +75,7 @@ where
 {
     qb.push(" WHERE 1 = 1");
     if !f.section_ids.is_empty() {
-        push_in(qb, " AND m.section_id", &f.section_ids);
+        push_in(qb, " AND m.section_id", f.section_ids.iter().cloned());
     }
     if let Some(from) = &f.measured_from {
         qb.push(" AND m.measured_at >= ").push_bind(from.clone());
@@ -247,7 +231,7 @@ pub async fn load_with_speeds(
         let mut qb =
             QueryBuilder::<Backend>::new("SELECT DISTINCT line_speed_kmh FROM sections");
         if !f.section_ids.is_empty() {
-            push_in(&mut qb, " WHERE section_id", &f.section_ids);
+            push_in(&mut qb, " WHERE section_id", f.section_ids.iter().cloned());
         }
         let line: Vec<(f64,)> = qb.build_query_as().fetch_all(&mut *c).await?;
         let mut speeds: Vec<f64> = expected_speeds_kmh
@@ -379,7 +363,7 @@ pub async fn fingerprint(
              FROM jobs",
         );
         if !f.section_ids.is_empty() {
-            push_in(&mut qb, " WHERE section_id", &f.section_ids);
+            push_in(&mut qb, " WHERE section_id", f.section_ids.iter().cloned());
         }
         let row = qb.build().fetch_one(&mut *c).await?;
         let jobs: i64 = row.try_get(0)?;
@@ -401,7 +385,7 @@ pub async fn missing_sections(
     }
     let found: Vec<(String,)> = on!(ex, c => {
         let mut qb = QueryBuilder::<Backend>::new("SELECT section_id FROM sections");
-        push_in(&mut qb, " WHERE section_id", ids);
+        push_in(&mut qb, " WHERE section_id", ids.iter().cloned());
         qb.build_query_as().fetch_all(&mut *c).await?
     });
     Ok(ids
@@ -420,7 +404,7 @@ pub async fn sections_by_rail(
     let rows: Vec<(String, String)> = on!(ex, c => {
         let mut qb = QueryBuilder::<Backend>::new("SELECT rail, section_id FROM sections");
         if !ids.is_empty() {
-            push_in(&mut qb, " WHERE section_id", ids);
+            push_in(&mut qb, " WHERE section_id", ids.iter().cloned());
         }
         qb.push(" ORDER BY rail, section_id");
         qb.build_query_as().fetch_all(&mut *c).await?
