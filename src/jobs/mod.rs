@@ -22,6 +22,7 @@ use crate::model::{
 use quick_cache::sync::Cache;
 use quick_cache::Weighter;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 
 /// Default bound of the compute caches (kernels and engines) of [`Compute::new`], bytes.
@@ -160,6 +161,29 @@ pub struct Compute {
     pub config: AnalysisConfig,
     threads: usize,
     read_threads: usize,
+    /// Computations submitted and not finished ([`Compute::run`]).
+    busy: AtomicUsize,
+    /// True while a read runs on the idle compute pool (at most one does: see `run_on`).
+    lent: AtomicBool,
+}
+
+/// Marks the end of a job of [`Compute::run_on`] however it ends: a computation is no longer
+/// busy, a lent compute pool is returned.
+struct JobDone {
+    compute: Arc<Compute>,
+    lent: bool,
+    computation: bool,
+}
+
+impl Drop for JobDone {
+    fn drop(&mut self) {
+        if self.computation {
+            self.compute.busy.fetch_sub(1, Ordering::AcqRel);
+        }
+        if self.lent {
+            self.compute.lent.store(false, Ordering::Release);
+        }
+    }
 }
 
 impl std::fmt::Debug for Compute {
@@ -211,6 +235,8 @@ impl Compute {
             config,
             threads,
             read_threads,
+            busy: AtomicUsize::new(0),
+            lent: AtomicBool::new(false),
         }
     }
 
@@ -261,13 +287,36 @@ impl Compute {
         R: Send + 'static,
         F: FnOnce(&Compute) -> R + Send + 'static,
     {
+        // A read borrows the compute pool when no computation is running or queued, one read
+        // at a time and never the only compute thread: a lone statistics answer then uses the
+        // whole machine (on 2 cores the read pool has one thread: ~1.7x slower), and a
+        // computation arriving meanwhile waits for that one read at most.
+        let lent = read
+            && self.threads >= 2
+            && self.busy.load(Ordering::Acquire) == 0
+            && self
+                .lent
+                .compare_exchange(false, true, Ordering::AcqRel, Ordering::Acquire)
+                .is_ok();
+        if !read {
+            self.busy.fetch_add(1, Ordering::AcqRel);
+        }
+        let done = JobDone {
+            compute: Arc::clone(self),
+            lent,
+            computation: !read,
+        };
         let (tx, rx) = tokio::sync::oneshot::channel();
-        let me = Arc::clone(self);
         let job = move || {
-            let r = catch_unwind(AssertUnwindSafe(|| f(&me))).map_err(panic_message);
+            let r = catch_unwind(AssertUnwindSafe(|| f(&done.compute))).map_err(panic_message);
+            drop(done);
             let _ = tx.send(r);
         };
-        let pool = if read { &self.read_pool } else { &self.pool };
+        let pool = if read && !lent {
+            &self.read_pool
+        } else {
+            &self.pool
+        };
         match pool {
             Some(p) => p.spawn(job),
             None => {
@@ -424,6 +473,49 @@ mod tests {
                 .as_deref()
                 .unwrap()
                 .starts_with("weldforce-compute-"));
+        });
+    }
+
+    #[test]
+    fn a_lone_read_borrows_the_idle_compute_pool_and_only_then() {
+        let c = Arc::new(Compute::with_options(
+            ComputeOptions {
+                threads: 2,
+                read_threads: 1,
+                cache_bytes: 16 << 20,
+            },
+            AnalysisConfig::default(),
+        ));
+        let pool_of = |c: &Arc<Compute>| {
+            let c = Arc::clone(c);
+            async move {
+                c.run_read(|_| std::thread::current().name().unwrap_or("").to_string())
+                    .await
+                    .unwrap()
+            }
+        };
+        rt().block_on(async {
+            assert!(pool_of(&c).await.starts_with("weldforce-compute-"));
+            // While a computation runs, reads keep to their own pool.
+            let (release_tx, release_rx) = mpsc::channel::<()>();
+            let (started_tx, started_rx) = tokio::sync::oneshot::channel::<()>();
+            let computation = tokio::spawn({
+                let c = Arc::clone(&c);
+                async move {
+                    c.run(move |_| {
+                        let _ = started_tx.send(());
+                        release_rx.recv().is_ok()
+                    })
+                    .await
+                }
+            });
+            started_rx.await.unwrap();
+            assert!(pool_of(&c).await.starts_with("weldforce-read-"));
+            release_tx.send(()).unwrap();
+            assert!(computation.await.unwrap().unwrap());
+            // Idle again: the next read borrows, and gives the pool back.
+            assert!(pool_of(&c).await.starts_with("weldforce-compute-"));
+            assert!(pool_of(&c).await.starts_with("weldforce-compute-"));
         });
     }
 
