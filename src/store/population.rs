@@ -528,13 +528,10 @@ pub async fn write_compact_forces<'a>(
                  r.max_abs_force_kn, r.contact_model = 'hertz', \
                  r.speed_kmh IS NOT DISTINCT FROM m.line_speed_kmh \
                  FROM results r JOIN measurements m ON m.measurement_id = r.measurement_id \
-                 WHERE r.measurement_id IN (",
+                 WHERE ",
             );
-            let mut sep = qb.separated(", ");
-            for id in chunk {
-                sep.push_bind(*id);
-            }
-            qb.push(") ORDER BY r.measurement_id, r.speed_kmh, r.direction");
+            push_in(&mut qb, "r.measurement_id", chunk.iter().copied());
+            qb.push(" ORDER BY r.measurement_id, r.speed_kmh, r.direction");
             let rows: Vec<(String, f64, bool, f64, bool, bool)> =
                 qb.build_query_as().fetch_all(&mut *c).await?;
             let mut by_id: HashMap<&str, (Vec<CompactForce>, Nonlinear)> = chunk

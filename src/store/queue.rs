@@ -7,7 +7,7 @@
 //! clocks agree on which leases have expired. SQLite (one process per database) uses this
 //! process's clock, [`now_unix`].
 
-use super::db::{on, Conn, Db, Ex};
+use super::db::{on, push_in, Conn, Db, Ex};
 use super::results::{self, Computed};
 use super::{now_text, now_unix, random_hex, StoreError};
 use serde::Serialize;
@@ -251,9 +251,7 @@ pub async fn extend(
         }
         qb.push(" WHERE status = 'running' AND lease_owner = ");
         qb.push_bind(owner);
-        qb.push(" AND task_id IN (");
-        push_ids(&mut qb, task_ids);
-        qb.push(")");
+        push_in(&mut qb, " AND task_id", task_ids.iter().copied());
         qb.build().execute(&mut *c).await?;
     });
     Ok(())
@@ -396,9 +394,9 @@ pub async fn finish_in_tx(
                 qb.push_bind(now.as_str());
                 qb.push(" WHERE lease_owner = ");
                 qb.push_bind(*owner);
-                qb.push(" AND status = 'running' AND task_id IN (");
-                push_ids(&mut qb, ids);
-                qb.push(") RETURNING task_id");
+                qb.push(" AND status = 'running'");
+                push_in(&mut qb, " AND task_id", ids.iter().copied());
+                qb.push(" RETURNING task_id");
                 let marked: Vec<(i64,)> = qb.build_query_as().fetch_all(&mut *c).await?;
                 if marked.is_empty() {
                     continue;
@@ -406,11 +404,11 @@ pub async fn finish_in_tx(
                 // A newer task of the same measurement (a re-computation queued after a
                 // parameter change) owns the results: this one may have read old parameters.
                 let mut qb = QueryBuilder::<Backend>::new(
-                    "SELECT t.task_id FROM tasks t WHERE t.task_id IN (",
+                    "SELECT t.task_id FROM tasks t WHERE ",
                 );
-                push_ids(&mut qb, marked.iter().map(|(id,)| id));
+                push_in(&mut qb, "t.task_id", marked.iter().map(|(id,)| *id));
                 qb.push(
-                    ") AND EXISTS (SELECT 1 FROM tasks n \
+                    " AND EXISTS (SELECT 1 FROM tasks n \
                      WHERE n.measurement_id = t.measurement_id AND n.task_id > t.task_id)",
                 );
                 let superseded: Vec<(i64,)> = qb.build_query_as().fetch_all(&mut *c).await?;
@@ -460,18 +458,6 @@ pub async fn finish_in_tx(
 
 /// Most ids bound in one `IN (...)` list.
 const IN_CHUNK: usize = 500;
-
-fn push_ids<'a, 'args, DB: sqlx::Database>(
-    qb: &mut QueryBuilder<'args, DB>,
-    ids: impl IntoIterator<Item = &'a i64>,
-) where
-    i64: sqlx::Encode<'args, DB> + sqlx::Type<DB>,
-{
-    let mut sep = qb.separated(", ");
-    for id in ids {
-        sep.push_bind(*id);
-    }
-}
 
 /// Re-queues tasks whose lease expired (their worker died or stalled); tasks that used up
 /// their attempts are failed instead. Returns (re-queued, failed). PostgreSQL: expired by

@@ -1,6 +1,6 @@
 //! Computed results: one row per (measurement, speed, direction), written by upsert.
 
-use super::db::{on, Ex};
+use super::db::{on, push_in, Ex};
 use super::StoreError;
 use crate::analysis::{SpeedResult, WeldAnalysis};
 use crate::model::{ContactModel, Direction};
@@ -110,21 +110,15 @@ pub async fn write(
     on!(ex, c => {
         for (speeds, ids) in &by_speeds {
             for ids in ids.chunks(UPDATE_CHUNK) {
-                let mut qb =
-                    QueryBuilder::<Backend>::new("DELETE FROM results WHERE measurement_id IN (");
-                let mut sep = qb.separated(", ");
-                for id in ids {
-                    sep.push_bind(*id);
-                }
-                qb.push(")");
+                let mut qb = QueryBuilder::<Backend>::new("DELETE FROM results WHERE ");
+                push_in(&mut qb, "measurement_id", ids.iter().copied());
                 // No speeds: every row goes (PostgreSQL has no empty `NOT IN ()`).
                 if !speeds.is_empty() {
-                    qb.push(" AND speed_kmh NOT IN (");
-                    let mut sep = qb.separated(", ");
-                    for s in speeds {
-                        sep.push_bind(f64::from_bits(*s));
-                    }
-                    qb.push(")");
+                    push_in(
+                        &mut qb,
+                        " AND speed_kmh NOT",
+                        speeds.iter().map(|s| f64::from_bits(*s)),
+                    );
                 }
                 qb.build().execute(&mut *c).await?;
             }
